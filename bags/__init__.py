@@ -1,0 +1,1 @@
+"""bags: see DESIGN.md (not built yet)."""

@@ -1,0 +1,1 @@
+"""costmap: social grid, scenes and labels, networks, training, planner and evaluation."""

@@ -1,0 +1,21 @@
+"""Exceptions of the costmap package."""
+
+from __future__ import annotations
+
+__all__ = ["CostmapError", "GridError", "ModelError", "SceneError"]
+
+
+class CostmapError(Exception):
+    """Base class of every error raised by ``costmap``."""
+
+
+class GridError(CostmapError):
+    """A grid, raster or cost record is malformed."""
+
+
+class SceneError(CostmapError):
+    """A scene (people and goal) is malformed or cannot be generated."""
+
+
+class ModelError(CostmapError):
+    """Weights are missing, corrupt or do not match the architecture."""

@@ -1,0 +1,141 @@
+"""Trained social cost models: weights on disk (safetensors) and inference.
+
+>>> model = load_model()                      # the shipped default weights
+>>> cost = model.predict(people_xy, goal_xy)  # (120, 120) float32 in [0, 1]
+"""
+
+from __future__ import annotations
+
+import json
+import warnings
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+import torch
+from safetensors import SafetensorError
+from safetensors.torch import load_file, save_file
+
+from costmap.errors import ModelError
+from costmap.grid import GRID, INPUT_CHANNELS, GridSpec, rasterize
+from costmap.nets import ARCHS, build
+
+__all__ = ["DEFAULT_WEIGHTS", "CostModel", "load_model", "save_weights"]
+
+DEFAULT_WEIGHTS = Path(__file__).resolve().parent / "weights" / "sunet.safetensors"
+
+
+def save_weights(net: torch.nn.Module, arch: str, path: Path, meta: dict[str, str]) -> None:
+    """Write a state dict as safetensors with the architecture name and ``meta`` in its header.
+
+    Written to a temporary name first and renamed, so a crash never leaves half a file.
+    """
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.name + ".tmp")
+    tensors = {k: v.detach().cpu().contiguous() for k, v in net.state_dict().items()}
+    save_file(tensors, str(tmp), metadata={"arch": arch, **meta})
+    tmp.replace(path)
+
+
+def _read_arch(path: Path) -> tuple[str, dict[str, str]]:
+    from safetensors import safe_open
+
+    with safe_open(str(path), framework="pt") as f:
+        meta = f.metadata() or {}
+    arch = meta.get("arch")
+    if arch not in ARCHS:
+        msg = f"{path}: no known architecture in the weights' metadata (arch={arch!r})"
+        raise ModelError(msg)
+    return arch, meta
+
+
+class CostModel:
+    """A network with its weights, ready for inference on the CPU.
+
+    Args:
+        net: the network (eval mode is set here).
+        arch: its architecture name.
+        meta: metadata of the weights (training command, seed, metrics).
+        threads: torch intra-op threads for inference; None leaves torch's setting.
+    """
+
+    def __init__(
+        self,
+        net: torch.nn.Module,
+        arch: str,
+        meta: dict[str, str] | None = None,
+        spec: GridSpec = GRID,
+        threads: int | None = None,
+    ) -> None:
+        self.arch = arch
+        self.meta = dict(meta or {})
+        self.spec = spec
+        if threads is not None:
+            torch.set_num_threads(threads)
+        self._net = net.eval().to(memory_format=torch.channels_last)
+        self._traced: torch.jit.ScriptModule | None = None
+
+    def _forward(self, x: torch.Tensor) -> torch.Tensor:
+        x = x.contiguous(memory_format=torch.channels_last)
+        if self._traced is None:
+            # freezing a traced graph fuses conv+relu and routes all convs through oneDNN,
+            # about 1.4× faster than eager at batch 1 on a 2-core CPU
+            with torch.inference_mode(), warnings.catch_warnings():
+                warnings.simplefilter("ignore", DeprecationWarning)  # jit: still the fastest here
+                self._traced = torch.jit.freeze(torch.jit.trace(self._net, x[:1]))
+        return self._traced(x)
+
+    def predict_grids(self, grids: np.ndarray, batch_size: int = 64) -> np.ndarray:
+        """Costs (n, size, size) float32 in [0, 1] for rasterised inputs (n, C, size, size)."""
+        grids = np.asarray(grids, dtype=np.float32)
+        n, c = self.spec.size, INPUT_CHANNELS
+        if grids.ndim != 4 or grids.shape[1:] != (c, n, n):
+            msg = f"grids: expected shape (_, {c}, {n}, {n}), got {grids.shape}"
+            raise ModelError(msg)
+        out = np.empty((len(grids), self.spec.size, self.spec.size), dtype=np.float32)
+        with torch.inference_mode():
+            for i in range(0, len(grids), batch_size):
+                x = torch.from_numpy(grids[i : i + batch_size])
+                out[i : i + len(x)] = torch.sigmoid(self._forward(x))[:, 0].numpy()
+        return out
+
+    def predict(self, people_xy: np.ndarray, goal_xy: np.ndarray | None) -> np.ndarray:
+        """Social cost (size, size) float32 in [0, 1] for one scene in the grid frame [m]."""
+        return self.predict_grids(rasterize(people_xy, goal_xy, self.spec)[None])[0]
+
+    def predict_scenes(
+        self, scenes: Sequence[tuple[np.ndarray, np.ndarray | None]], batch_size: int = 64
+    ) -> np.ndarray:
+        """Costs (n, size, size) for (people_xy, goal_xy) pairs."""
+        grids = (
+            np.stack([rasterize(p, g, self.spec) for p, g in scenes])
+            if scenes
+            else np.zeros((0, INPUT_CHANNELS, self.spec.size, self.spec.size), dtype=np.float32)
+        )
+        return self.predict_grids(grids, batch_size)
+
+
+def load_model(path: str | Path | None = None, threads: int | None = None) -> CostModel:
+    """Load weights written by ``save_weights`` (default: the shipped ``sunet`` weights).
+
+    Raises:
+        ModelError: missing or unreadable file, unknown architecture, mismatched tensors.
+    """
+    path = Path(path) if path is not None else DEFAULT_WEIGHTS
+    if not path.is_file():
+        msg = f"weights not found: {path}"
+        raise ModelError(msg)
+    try:
+        arch, meta = _read_arch(path)
+        state = load_file(str(path))
+    except (SafetensorError, OSError, json.JSONDecodeError) as err:
+        msg = f"{path}: not a readable safetensors file ({err})"
+        raise ModelError(msg) from err
+    net = build(arch)
+    try:
+        net.load_state_dict(state)
+    except RuntimeError as err:
+        msg = f"{path}: weights do not fit architecture {arch!r}: {err}"
+        raise ModelError(msg) from err
+    return CostModel(net, arch, meta, threads=threads)

@@ -1,0 +1,120 @@
+"""8-connected shortest paths on a social cost map (scipy.sparse.csgraph Dijkstra).
+
+A cell is blocked when its social cost is ≥ ``obstacle_threshold`` or a person stands in it.
+Lower costs make a step dearer: a step of length L between cells a and b costs
+``L · (1 + cost_weight · (cost[a] + cost[b]) / 2)``. A diagonal step is refused when both cells
+beside it are blocked (no corner cutting through a wall drawn on the diagonal).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import lru_cache
+
+import numpy as np
+from scipy.sparse import csr_matrix
+from scipy.sparse.csgraph import dijkstra
+
+from costmap.errors import GridError
+
+__all__ = ["PlannerConfig", "blocked_cells", "plan"]
+
+
+@dataclass(frozen=True)
+class PlannerConfig:
+    """Planner parameters.
+
+    Attributes:
+        obstacle_threshold: social cost at or above which a cell is a social obstacle.
+        cost_weight: how much a cell's social cost below the threshold lengthens a step; 0 makes
+            the planner ignore graded costs, large values make it keep far from any cost.
+    """
+
+    obstacle_threshold: float = 0.5
+    cost_weight: float = 1.0
+
+
+@lru_cache(maxsize=4)
+def _edges(size: int) -> tuple[np.ndarray, ...]:
+    """Directed 8-connected edges of a size×size grid: src, dst, length, side cells, diagonal."""
+    idx = np.arange(size * size).reshape(size, size)
+    src, dst, length, side_a, side_b, diag = [], [], [], [], [], []
+    for dr in (-1, 0, 1):
+        for dc in (-1, 0, 1):
+            if dr == 0 and dc == 0:
+                continue
+            r0, r1 = max(0, -dr), size - max(0, dr)
+            c0, c1 = max(0, -dc), size - max(0, dc)
+            a = idx[r0:r1, c0:c1]
+            b = idx[r0 + dr : r1 + dr, c0 + dc : c1 + dc]
+            src.append(a.ravel())
+            dst.append(b.ravel())
+            is_diag = dr != 0 and dc != 0
+            length.append(np.full(a.size, np.sqrt(2.0) if is_diag else 1.0))
+            # the two cells beside a diagonal step: (r+dr, c) and (r, c+dc)
+            side_a.append(idx[r0 + dr : r1 + dr, c0:c1].ravel())
+            side_b.append(idx[r0:r1, c0 + dc : c1 + dc].ravel())
+            diag.append(np.full(a.size, is_diag))
+    return tuple(np.concatenate(x) for x in (src, dst, length, side_a, side_b, diag))
+
+
+def blocked_cells(
+    cost: np.ndarray, people_cells: tuple[np.ndarray, np.ndarray] | None, cfg: PlannerConfig
+) -> np.ndarray:
+    """Boolean (n, n): social obstacles and the cells people stand in."""
+    blocked = cost >= cfg.obstacle_threshold
+    if people_cells is not None:
+        r, c = people_cells
+        ok = (r >= 0) & (r < cost.shape[0]) & (c >= 0) & (c < cost.shape[1])
+        blocked[r[ok], c[ok]] = True
+    return blocked
+
+
+def plan(
+    cost: np.ndarray,
+    start: tuple[int, int],
+    goal: tuple[int, int],
+    people_cells: tuple[np.ndarray, np.ndarray] | None = None,
+    cfg: PlannerConfig = PlannerConfig(),
+) -> np.ndarray | None:
+    """Cheapest 8-connected path from ``start`` to ``goal`` (row, col) cells.
+
+    Args:
+        cost: (n, n) social cost in [0, 1], ``cost[row, col]``.
+        start, goal: (row, col) cells.
+        people_cells: (rows, cols) of cells with a person (physical obstacles); outside cells are
+            ignored.
+        cfg: thresholds and weights.
+
+    Returns:
+        (k, 2) int array of (row, col) from start to goal inclusive, or None when the goal cannot
+        be reached (including a blocked start or goal).
+    """
+    cost = np.asarray(cost, dtype=np.float64)
+    if cost.ndim != 2 or cost.shape[0] != cost.shape[1]:
+        msg = f"cost: expected a square (n, n) array, got shape {cost.shape}"
+        raise GridError(msg)
+    n = cost.shape[0]
+    for name, cell in (("start", start), ("goal", goal)):
+        if not (0 <= cell[0] < n and 0 <= cell[1] < n):
+            msg = f"{name} cell {tuple(cell)} is outside the {n}×{n} grid"
+            raise GridError(msg)
+    blocked = blocked_cells(cost, people_cells, cfg).ravel()
+    s = int(start[0]) * n + int(start[1])
+    g = int(goal[0]) * n + int(goal[1])
+    if blocked[s] or blocked[g]:
+        return None
+    src, dst, length, side_a, side_b, diag = _edges(n)
+    ok = ~blocked[src] & ~blocked[dst] & ~(diag & blocked[side_a] & blocked[side_b])
+    flat = cost.ravel()
+    weight = length[ok] * (1.0 + cfg.cost_weight * 0.5 * (flat[src[ok]] + flat[dst[ok]]))
+    graph = csr_matrix((weight, (src[ok], dst[ok])), shape=(n * n, n * n))
+    dist, pred = dijkstra(graph, directed=True, indices=s, return_predecessors=True)
+    if not np.isfinite(dist[g]):
+        return None
+    path = [g]
+    while path[-1] != s:
+        path.append(int(pred[path[-1]]))
+    path.reverse()
+    p = np.asarray(path, dtype=np.int64)
+    return np.stack([p // n, p % n], axis=1)

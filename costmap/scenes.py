@@ -1,0 +1,554 @@
+"""Social scenes (people, goal, which people queue or talk), their generators and labels.
+
+All positions are in the grid frame: metres, robot at the origin, world-aligned axes. Generators
+are deterministic functions of a ``np.random.Generator``; every orientation is drawn freely.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from costmap.errors import SceneError
+from costmap.geometry import (
+    convex_region,
+    densify,
+    path_enters_region,
+    polyline_nearest,
+    region_distance,
+)
+from costmap.grid import GRID, GridSpec
+
+__all__ = [
+    "TEST_SETS",
+    "GroupParams",
+    "LabelConfig",
+    "QueueParams",
+    "Scene",
+    "SceneParams",
+    "generate_test_set",
+    "label",
+    "queue_polyline",
+    "sample_scene",
+    "training_scene",
+]
+
+
+@dataclass(frozen=True)
+class Scene:
+    """People and goal of one scene, with the ground truth of who queues and who talks.
+
+    Attributes:
+        people: (n, 2) positions [m].
+        goal: (2,) [m] or None.
+        queue: indices into ``people`` of the queued people, from the goal to the tail.
+        groups: index tuples of the members of each group talking.
+    """
+
+    people: np.ndarray
+    goal: np.ndarray | None
+    queue: tuple[int, ...] = ()
+    groups: tuple[tuple[int, ...], ...] = ()
+
+    def __post_init__(self) -> None:
+        people = np.asarray(self.people, dtype=np.float64).reshape(-1, 2)
+        object.__setattr__(self, "people", people)
+        if self.goal is not None:
+            goal = np.asarray(self.goal, dtype=np.float64)
+            if goal.shape != (2,):
+                msg = f"goal: expected shape (2,), got {goal.shape}"
+                raise SceneError(msg)
+            object.__setattr__(self, "goal", goal)
+        if self.queue and self.goal is None:
+            msg = "a queue needs a goal"
+            raise SceneError(msg)
+        for idx in (self.queue, *self.groups):
+            if any(i < 0 or i >= len(people) for i in idx):
+                msg = f"person index out of range 0..{len(people) - 1}: {idx}"
+                raise SceneError(msg)
+
+    @classmethod
+    def empty(cls) -> Scene:
+        """A scene with nobody and no goal."""
+        return cls(np.zeros((0, 2)), None)
+
+
+@dataclass(frozen=True)
+class LabelConfig:
+    """Shape of the social obstacles, derived from the robot's radius.
+
+    Attributes:
+        robot_radius: radius of the robot's footprint [m]. The queue corridor must let the robot
+            through (half width = radius + clearance); its walls must be thick enough that a
+            planner cannot slip through a cell-sized gap (thickness = radius + 0.1 m, at least
+            two cells); groups are grown by the radius so the footprint stays out of them.
+        clearance: free space beside the robot inside the queue corridor [m].
+    """
+
+    robot_radius: float = 0.3
+    clearance: float = 0.15
+
+    @property
+    def corridor_half_width(self) -> float:
+        """Half width of the free corridor along the queue [m]."""
+        return self.robot_radius + self.clearance
+
+    @property
+    def wall_thickness(self) -> float:
+        """Thickness of the U's walls [m]."""
+        return max(self.robot_radius + 0.1, 0.4)
+
+    @property
+    def tail_extension(self) -> float:
+        """How far the walls run past the last person, forming the entrance [m]."""
+        return 2.0 * self.robot_radius + 0.2
+
+    @property
+    def group_margin(self) -> float:
+        """Growth of a group's hull in its label [m]."""
+        return self.robot_radius
+
+    @property
+    def in_line_band(self) -> float:
+        """Distance from the queue line that counts as being in line (mid-wall) [m]."""
+        return self.corridor_half_width + self.wall_thickness / 2.0
+
+
+def _tail_direction(vertices: np.ndarray) -> np.ndarray:
+    """Unit direction of the queue at its tail, from a vertex two steps back to the last."""
+    back = vertices[max(len(vertices) - 3, 0)]
+    d = vertices[-1] - back
+    n = np.linalg.norm(d)
+    return d / n if n > 1e-9 else np.array([1.0, 0.0])
+
+
+def queue_polyline(scene: Scene) -> tuple[np.ndarray, np.ndarray]:
+    """The queue line (goal, first … last person) and its unit direction at the tail."""
+    if not scene.queue or scene.goal is None:
+        msg = "scene has no queue"
+        raise SceneError(msg)
+    verts = np.vstack([scene.goal[None], scene.people[list(scene.queue)]])
+    return verts, _tail_direction(verts)
+
+
+def label(scene: Scene, spec: GridSpec = GRID, cfg: LabelConfig = LabelConfig()) -> np.ndarray:
+    """Ground-truth social cost (size, size) float32 in {0, 1}.
+
+    Queue: a U of walls around the line goal → first → … → last person, closed around the goal,
+    open behind the last person. Groups: the members' convex hull (for two people the segment
+    between them), grown by ``cfg.group_margin``. Passers-by and the goal alone get nothing.
+    """
+    lab = np.zeros((spec.size, spec.size), dtype=bool)
+    if scene.queue and scene.goal is not None:
+        verts, u = queue_polyline(scene)
+        tail = verts[-1] + u * cfg.tail_extension
+        line = np.vstack([verts, tail[None]])
+        hw = cfg.corridor_half_width
+        rows, cols, pts = _window(line, hw + cfg.wall_thickness, spec)
+        d, _ = polyline_nearest(pts, line)
+        wall = (d >= hw) & (d < hw + cfg.wall_thickness) & ((pts - tail) @ u <= 0.0)
+        lab[rows[wall], cols[wall]] = True
+    for members in scene.groups:
+        hull = convex_region(scene.people[list(members)])
+        rows, cols, pts = _window(hull, cfg.group_margin, spec)
+        inside = region_distance(pts, hull) <= cfg.group_margin
+        lab[rows[inside], cols[inside]] = True
+    return lab.astype(np.float32)
+
+
+def _window(shape: np.ndarray, margin: float, spec: GridSpec) -> tuple[np.ndarray, ...]:
+    """Rows, cols and centres (n, 2) of the cells in the bounding box of ``shape`` ± margin."""
+    corners = np.vstack([shape.min(0) - margin, shape.max(0) + margin])
+    r, c = (np.clip(k, 0, spec.size - 1) for k in spec.world_to_cell(corners))
+    rr, cc = np.mgrid[r[0] : r[1] + 1, c[0] : c[1] + 1]
+    rows, cols = rr.ravel(), cc.ravel()
+    return rows, cols, spec.cell_to_world(rows, cols)
+
+
+# --------------------------------------------------------------------------- generators
+
+
+@dataclass(frozen=True)
+class QueueParams:
+    """A queue behind the goal.
+
+    Attributes:
+        n_people: inclusive range of queued people.
+        spacing: range of the distance between neighbours, and from the goal to the first [m].
+        lateral: maximal deviation of each person from the queue's axis, to each side [m].
+        bend: maximal sideways drift of the axis at the tail (a curved queue) [m]; 0 is straight.
+    """
+
+    n_people: tuple[int, int] = (2, 15)
+    spacing: tuple[float, float] = (0.5, 1.5)
+    lateral: float = 0.5
+    bend: float = 0.0
+
+
+@dataclass(frozen=True)
+class GroupParams:
+    """Groups talking in F-formations around a shared centre.
+
+    Attributes:
+        n_groups: inclusive range of groups per scene.
+        n_people: inclusive range of members per group.
+        neighbour_gap: range of the distance between neighbouring members [m].
+    """
+
+    n_groups: tuple[int, int] = (1, 5)
+    n_people: tuple[int, int] = (2, 7)
+    neighbour_gap: tuple[float, float] = (0.7, 1.5)
+
+
+@dataclass(frozen=True)
+class SceneParams:
+    """What a scene holds and where things may stand.
+
+    Attributes:
+        queue: the queue, or None.
+        groups: the groups, or None.
+        goal: whether the scene has a goal (a queue always has one).
+        goal_crosses_group: put the goal so that the straight line from the robot crosses the
+            middle half of a group.
+        baseline_crosses_group: also demand that the planner with no social map crosses that
+            group (8-connected shortest paths need not follow the straight line).
+        passers_by: inclusive range of isolated people (never labelled).
+        min_goal_distance: least distance of the goal from the robot [m].
+        goal_group_clearance: least distance from the goal to any group's hull [m].
+        edge_margin: least distance of people and goal from the grid's edge [m].
+        robot_clearance: least distance from the robot to any queue or group label [m].
+        label: label shapes (used to keep scenes from overlapping).
+    """
+
+    queue: QueueParams | None = None
+    groups: GroupParams | None = None
+    goal: bool = True
+    goal_crosses_group: bool = False
+    baseline_crosses_group: bool = False
+    passers_by: tuple[int, int] = (0, 0)
+    min_goal_distance: float = 3.0
+    goal_group_clearance: float = 1.3
+    edge_margin: float = 1.0
+    robot_clearance: float = 0.6
+    label: LabelConfig = field(default_factory=LabelConfig)
+
+
+TEST_SETS: dict[str, tuple[SceneParams, int, int]] = {
+    # name: (parameters, number of scenes, seed) — the paper's Table 1
+    "queue": (SceneParams(queue=QueueParams(n_people=(2, 15))), 400, 1001),
+    "groups": (
+        SceneParams(
+            groups=GroupParams(n_groups=(1, 5), n_people=(2, 7)),
+            goal_crosses_group=True,
+            baseline_crosses_group=True,
+        ),
+        300,
+        1002,
+    ),
+    "mixed": (
+        SceneParams(
+            queue=QueueParams(n_people=(2, 9)), groups=GroupParams(n_groups=(1, 3), n_people=(2, 4))
+        ),
+        300,
+        1003,
+    ),
+}
+
+_MAX_TRIES = 200
+
+
+class _Placement:
+    """Scene under construction: people, goal, and the shapes new things must keep clear of."""
+
+    def __init__(self, params: SceneParams, spec: GridSpec) -> None:
+        self.p = params
+        self.limit = spec.extent / 2.0 - params.edge_margin
+        self.people: list[np.ndarray] = []
+        self.goal: np.ndarray | None = None
+        self.queue: tuple[int, ...] = ()
+        self.queue_keepout: np.ndarray | None = None  # polyline incl. the approach behind it
+        self.hulls: list[np.ndarray] = []
+        self.groups: list[tuple[int, ...]] = []
+
+    def inside(self, pts: np.ndarray) -> bool:
+        return bool(np.all(np.abs(pts) <= self.limit))
+
+    def add(self, pts: np.ndarray) -> tuple[int, ...]:
+        start = len(self.people)
+        self.people.extend(np.asarray(pts).reshape(-1, 2))
+        return tuple(range(start, len(self.people)))
+
+
+def _queue_shape(rng: np.random.Generator, qp: QueueParams) -> np.ndarray:
+    """Queued people relative to the goal, axis along +x: (n, 2)."""
+    n = int(rng.integers(qp.n_people[0], qp.n_people[1] + 1))
+    s = np.cumsum(rng.uniform(*qp.spacing, size=n))
+    lat = rng.uniform(-qp.lateral, qp.lateral, size=n)
+    if qp.bend > 0:
+        lat = lat + rng.uniform(-qp.bend, qp.bend) * (s / s[-1]) ** 2
+    return np.stack([s, lat], axis=1)
+
+
+def _rot(theta: float) -> np.ndarray:
+    c, s = np.cos(theta), np.sin(theta)
+    return np.array([[c, -s], [s, c]])
+
+
+def _place_queue(rng: np.random.Generator, pl: _Placement) -> bool:
+    qp = pl.p.queue
+    cfg = pl.p.label
+    assert qp is not None
+    rel = _queue_shape(rng, qp)
+    approach = cfg.tail_extension + 1.5
+    for _ in range(_MAX_TRIES):
+        R = _rot(rng.uniform(0, 2 * np.pi))
+        people = rel @ R.T
+        verts = np.vstack([[0.0, 0.0], people])
+        u = _tail_direction(verts)
+        keep = np.vstack([verts, verts[-1] + u * approach])
+        lo = -pl.limit - keep.min(axis=0)
+        hi = pl.limit - keep.max(axis=0)
+        if np.any(lo > hi):
+            continue
+        goal = rng.uniform(lo, hi)
+        if np.linalg.norm(goal) < pl.p.min_goal_distance:
+            continue
+        keep = keep + goal
+        d, _ = polyline_nearest(np.zeros((1, 2)), keep)
+        if d[0] < cfg.corridor_half_width + cfg.wall_thickness + pl.p.robot_clearance:
+            continue
+        pl.goal = goal
+        pl.queue = pl.add(people + goal)
+        pl.queue_keepout = keep
+        return True
+    return False
+
+
+def _group_shape(rng: np.random.Generator, n: int, gp: GroupParams) -> np.ndarray:
+    """Members around a centre at the origin: (n, 2)."""
+    gap = rng.uniform(*gp.neighbour_gap)
+    radius = gap / (2.0 * np.sin(np.pi / n))
+    step = 2 * np.pi / n
+    ang = rng.uniform(0, 2 * np.pi) + step * np.arange(n) + rng.uniform(-0.2, 0.2, n) * step
+    r = radius * rng.uniform(0.9, 1.1, n)
+    return np.stack([r * np.cos(ang), r * np.sin(ang)], axis=1)
+
+
+def _hull_gap(a: np.ndarray, b: np.ndarray) -> float:
+    """Distance between two convex regions given by their vertices (0 if they overlap)."""
+    return float(min(region_distance(a, b).min(), region_distance(b, a).min()))
+
+
+def _place_group(rng: np.random.Generator, pl: _Placement, n: int) -> bool:
+    gp = pl.p.groups
+    cfg = pl.p.label
+    assert gp is not None
+    shape = _group_shape(rng, n, gp)
+    m = cfg.group_margin
+    for _ in range(_MAX_TRIES):
+        pts = shape + rng.uniform(-pl.limit, pl.limit, size=2)
+        if not pl.inside(pts):
+            continue
+        hull = convex_region(pts)
+        if region_distance(np.zeros((1, 2)), hull)[0] < m + pl.p.robot_clearance:
+            continue
+        if pl.goal is not None and (
+            region_distance(pl.goal[None], hull)[0] < pl.p.goal_group_clearance
+        ):
+            continue
+        if pl.queue_keepout is not None:
+            d, _ = polyline_nearest(pts, pl.queue_keepout)
+            gap = cfg.corridor_half_width + cfg.wall_thickness + m + 2 * cfg.robot_radius
+            if d.min() < gap:
+                continue
+        if any(_hull_gap(hull, h) < 2 * m + 2 * cfg.robot_radius for h in pl.hulls):
+            continue
+        pl.groups.append(pl.add(pts))
+        pl.hulls.append(hull)
+        return True
+    return False
+
+
+def _baseline_crosses(goal: np.ndarray, pl: _Placement, hull: np.ndarray, spec: GridSpec) -> bool:
+    """Whether the planner with no social map, people as obstacles, crosses the group ``hull``."""
+    from costmap.planner import plan
+
+    people = np.asarray(pl.people).reshape(-1, 2)
+    start = spec.world_to_cell(np.zeros((1, 2)))
+    end = spec.world_to_cell(goal[None])
+    cells = plan(
+        np.zeros((spec.size, spec.size)),
+        (int(start[0][0]), int(start[1][0])),
+        (int(end[0][0]), int(end[1][0])),
+        people_cells=spec.world_to_cell(people),
+    )
+    if cells is None:
+        return False
+    path = densify(spec.cell_to_world(cells[:, 0], cells[:, 1]), 0.05)
+    return path_enters_region(path, hull)
+
+
+def _place_goal_behind_group(rng: np.random.Generator, pl: _Placement, spec: GridSpec) -> bool:
+    for _ in range(_MAX_TRIES):
+        hull = pl.hulls[int(rng.integers(len(pl.hulls)))]
+        c = hull.mean(axis=0)
+        u = c / np.linalg.norm(c)
+        reach = np.linalg.norm(hull - c, axis=1).max()
+        goal = (
+            c
+            + u * (reach + rng.uniform(1.5, 6.0))
+            + np.array([-u[1], u[0]]) * rng.uniform(-0.3, 0.3) * reach
+        )
+        if not pl.inside(goal) or np.linalg.norm(goal) < pl.p.min_goal_distance:
+            continue
+        if any(region_distance(goal[None], h)[0] < pl.p.goal_group_clearance for h in pl.hulls):
+            continue
+        line = densify(np.vstack([np.zeros(2), goal]), 0.05)
+        if path_enters_region(line, hull) and (
+            not pl.p.baseline_crosses_group or _baseline_crosses(goal, pl, hull, spec)
+        ):
+            pl.goal = goal
+            return True
+    return False
+
+
+def _place_free_goal(rng: np.random.Generator, pl: _Placement) -> bool:
+    for _ in range(_MAX_TRIES):
+        goal = rng.uniform(-pl.limit, pl.limit, size=2)
+        if np.linalg.norm(goal) < pl.p.min_goal_distance:
+            continue
+        if any(region_distance(goal[None], h)[0] < pl.p.goal_group_clearance for h in pl.hulls):
+            continue
+        pl.goal = goal
+        return True
+    return False
+
+
+def _place_passer_by(rng: np.random.Generator, pl: _Placement) -> bool:
+    cfg = pl.p.label
+    for _ in range(_MAX_TRIES):
+        p = rng.uniform(-pl.limit, pl.limit, size=2)
+        if np.linalg.norm(p) < 1.0:
+            continue
+        if pl.people and np.min(np.linalg.norm(np.asarray(pl.people) - p, axis=1)) < 2.5:
+            continue
+        if pl.goal is not None and np.linalg.norm(pl.goal - p) < 2.5:
+            continue
+        if pl.queue_keepout is not None:
+            d, _ = polyline_nearest(p[None], pl.queue_keepout)
+            if d[0] < 2.5:
+                continue
+        if any(region_distance(p[None], h)[0] < 2 * cfg.group_margin + 1.0 for h in pl.hulls):
+            continue
+        pl.add(p)
+        return True
+    return False
+
+
+def sample_scene(rng: np.random.Generator, params: SceneParams, spec: GridSpec = GRID) -> Scene:
+    """Draw one scene with ``params``; deterministic for a given generator state.
+
+    Raises:
+        SceneError: when nothing fits after many tries (parameters that cannot fit the grid).
+    """
+    for _ in range(_MAX_TRIES):
+        pl = _Placement(params, spec)
+        if params.queue is not None and not _place_queue(rng, pl):
+            continue
+        if params.groups is not None:
+            gp = params.groups
+            k = int(rng.integers(gp.n_groups[0], gp.n_groups[1] + 1))
+            sizes = rng.integers(gp.n_people[0], gp.n_people[1] + 1, size=k)
+            if not all(_place_group(rng, pl, int(n)) for n in sizes):
+                continue
+        if pl.goal is None and params.goal:
+            placed = (
+                _place_goal_behind_group(rng, pl, spec)
+                if params.goal_crosses_group and pl.hulls
+                else _place_free_goal(rng, pl)
+            )
+            if not placed:
+                continue
+        lo, hi = params.passers_by
+        n_pass = int(rng.integers(lo, hi + 1))
+        if not all(_place_passer_by(rng, pl) for _ in range(n_pass)):
+            continue
+        return Scene(np.asarray(pl.people).reshape(-1, 2), pl.goal, pl.queue, tuple(pl.groups))
+    msg = f"could not place a scene with {params} in {_MAX_TRIES} tries"
+    raise SceneError(msg)
+
+
+def generate_test_set(name: str, n: int | None = None, seed: int | None = None) -> list[Scene]:
+    """Generate the evaluation set ``name`` (queue, groups or mixed) of the paper's Table 1.
+
+    Args:
+        name: one of ``TEST_SETS``.
+        n: number of scenes (default: the paper's count); the first n of the full set.
+        seed: override the set's fixed seed.
+    """
+    if name not in TEST_SETS:
+        msg = f"unknown test set {name!r}; choose one of {', '.join(TEST_SETS)}"
+        raise SceneError(msg)
+    params, count, fixed_seed = TEST_SETS[name]
+    rng = np.random.default_rng(fixed_seed if seed is None else seed)
+    return [sample_scene(rng, params) for _ in range(count if n is None else n)]
+
+
+# Training mixes the test families with wider ranges and distractors.
+_TRAIN_FAMILIES: tuple[tuple[float, SceneParams], ...] = (
+    (
+        0.25,
+        SceneParams(queue=QueueParams(n_people=(1, 15)), passers_by=(0, 3), min_goal_distance=1.5),
+    ),
+    (
+        0.10,
+        SceneParams(
+            queue=QueueParams(n_people=(2, 12), spacing=(0.5, 2.2), lateral=0.6, bend=1.2),
+            passers_by=(0, 2),
+            min_goal_distance=1.5,
+        ),
+    ),
+    (
+        0.20,
+        SceneParams(
+            groups=GroupParams(n_groups=(1, 5), n_people=(2, 7)),
+            goal_crosses_group=True,
+            passers_by=(0, 3),
+            goal_group_clearance=1.0,
+        ),
+    ),
+    (
+        0.30,
+        SceneParams(
+            queue=QueueParams(n_people=(1, 10)),
+            groups=GroupParams(n_groups=(1, 4), n_people=(2, 7)),
+            passers_by=(0, 2),
+            min_goal_distance=1.5,
+            goal_group_clearance=1.0,
+        ),
+    ),
+    (0.05, SceneParams(passers_by=(0, 4), min_goal_distance=1.0)),
+    (
+        0.05,
+        SceneParams(
+            groups=GroupParams(n_groups=(0, 3), n_people=(2, 7)), goal=False, passers_by=(1, 4)
+        ),
+    ),
+    (
+        0.05,
+        SceneParams(
+            groups=GroupParams(n_groups=(1, 3), n_people=(2, 5)),
+            passers_by=(1, 5),
+            goal_group_clearance=1.0,
+            min_goal_distance=1.5,
+        ),
+    ),
+)
+
+
+def training_scene(rng: np.random.Generator) -> Scene:
+    """One scene from the training mixture (queues, groups, both, distractors, goal only)."""
+    weights = np.array([w for w, _ in _TRAIN_FAMILIES])
+    k = int(rng.choice(len(weights), p=weights / weights.sum()))
+    return sample_scene(rng, _TRAIN_FAMILIES[k][1])

@@ -1,0 +1,1 @@
+"""perception: see DESIGN.md (not built yet)."""

@@ -1,0 +1,1 @@
+"""socialnav: the application (command line, demo, pipelines)."""

@@ -1,0 +1,5 @@
+import sys
+
+from socialnav.cli import main
+
+sys.exit(main())

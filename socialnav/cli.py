@@ -1,0 +1,177 @@
+"""The ``socialnav`` command."""
+
+from __future__ import annotations
+
+import argparse
+import shlex
+import sys
+import time
+from collections.abc import Sequence
+from pathlib import Path
+
+__all__ = ["main"]
+
+
+class UserError(Exception):
+    """Bad input from the user: printed as one line, exit status 2."""
+
+
+def _cmd_costmap(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    from costmap.errors import CostmapError
+    from costmap.io import read_scene_file
+    from costmap.model import load_model
+
+    src = Path(args.scenes)
+    if not src.is_file():
+        raise UserError(f"scene file not found: {src}")
+    out = Path(args.out)
+    if out.suffix != ".npz":
+        raise UserError(f"--out must name a .npz file, got {out}")
+    if not out.parent.is_dir():
+        raise UserError(f"output folder does not exist: {out.parent}")
+    try:
+        scenes = read_scene_file(src)
+        model = load_model(args.model)
+    except CostmapError as err:
+        raise UserError(str(err)) from err
+    costs = model.predict_scenes([(s.people, s.goal) for s in scenes])
+    tmp = out.with_name(out.name + ".tmp.npz")
+    np.savez_compressed(tmp, cost=costs.astype(np.float32))
+    tmp.replace(out)
+    dropped = sum(s.dropped for s in scenes)
+    no_goal = sum(s.goal is None for s in scenes)
+    print(f"wrote {len(scenes)} cost maps to {out}")
+    if dropped:
+        print(f"note: {dropped} people outside the 24 m grid were left out", file=sys.stderr)
+    if no_goal:
+        print(f"note: {no_goal} scenes have no goal (no queue can be recognised)", file=sys.stderr)
+    return 0
+
+
+def _cmd_eval(args: argparse.Namespace) -> int:
+    from costmap.errors import CostmapError
+    from costmap.evaluate import evaluation_table, run_evaluation
+    from costmap.model import DEFAULT_WEIGHTS, load_model
+
+    names = ["queue", "groups", "mixed"] if args.set == "all" else [args.set]
+    try:
+        models = {"ours": load_model(args.model)}
+        paper = (
+            Path(args.paper_model)
+            if args.paper_model
+            else DEFAULT_WEIGHTS.parent / "paper.safetensors"
+        )
+        if paper.is_file():
+            models["paper arch"] = load_model(paper)
+    except CostmapError as err:
+        raise UserError(str(err)) from err
+    t0 = time.perf_counter()
+    results = run_evaluation(names, models, n=args.n, seed=args.seed, workers=args.workers)
+    print(evaluation_table(results))
+    print(f"({time.perf_counter() - t0:.1f} s)")
+    return 0
+
+
+def _cmd_train(args: argparse.Namespace) -> int:
+    import torch
+
+    from costmap.evaluate import quick_success
+    from costmap.train import TrainConfig, train
+
+    cfg = TrainConfig(
+        arch=args.arch,
+        samples=args.samples,
+        epochs=args.epochs,
+        batch_size=args.batch_size,
+        lr=args.lr,
+        seed=args.seed,
+        workers=args.workers,
+    )
+    out = Path(args.out)
+    if out.exists() and not (args.force or args.resume):
+        raise UserError(f"{out} exists; pass --force to overwrite it or --resume to continue")
+    torch.set_num_threads(args.threads)
+    command = "socialnav " + " ".join(shlex.quote(a) for a in sys.argv[1:])
+    try:
+        metrics = train(cfg, out, resume=args.resume, command=command, evaluate=quick_success)
+    except (FileNotFoundError, ValueError) as err:
+        raise UserError(str(err)) from err
+    print(f"wrote {out}: " + ", ".join(f"{k} {v:.4g}" for k, v in metrics.items()))
+    return 0
+
+
+def _cmd_demo(args: argparse.Namespace) -> int:
+    from socialnav.demo import run_demo
+
+    run_demo(Path(args.out))
+    return 0
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="socialnav",
+        description="Learned social cost maps for human-aware path planning (queues, groups).",
+    )
+    sub = p.add_subparsers(dest="command", required=True)
+
+    d = sub.add_parser("demo", help="run the model on sample scenes and draw them")
+    d.add_argument("--out", default="out/demo", help="output folder (default: out/demo)")
+    d.set_defaults(func=_cmd_demo)
+
+    c = sub.add_parser("costmap", help="social cost maps for scenes in a JSON Lines file")
+    c.add_argument(
+        "--scenes", required=True, help='JSONL: {"people": [[x, y], ...], "goal": [x, y] | null}'
+    )
+    c.add_argument("--out", required=True, help="output .npz with cost (N, 120, 120)")
+    c.add_argument("--model", help="weights (.safetensors); default: the shipped model")
+    c.set_defaults(func=_cmd_costmap)
+
+    e = sub.add_parser("eval", help="success rates on the paper's three test sets")
+    e.add_argument("--set", choices=["queue", "groups", "mixed", "all"], default="all")
+    e.add_argument("--n", type=int, help="scenes per set (default: the paper's 400/300/300)")
+    e.add_argument(
+        "--seed", type=int, help="draw new sets with this seed (default: the fixed sets)"
+    )
+    e.add_argument("--model", help="weights to evaluate; default: the shipped model")
+    e.add_argument("--paper-model", help="weights of the paper architecture to compare with")
+    e.add_argument("--workers", type=int, default=2, help="planning processes (default: 2)")
+    e.set_defaults(func=_cmd_eval)
+
+    t = sub.add_parser("train", help="train a network on generated scenes")
+    t.add_argument("--out", required=True, help="weights file to write (.safetensors)")
+    t.add_argument("--arch", default="sunet", choices=["sunet", "paper"])
+    t.add_argument("--samples", type=int, default=200_000, help="fresh samples per epoch")
+    t.add_argument("--epochs", type=int, default=3)
+    t.add_argument("--batch-size", type=int, default=64)
+    t.add_argument("--lr", type=float, default=3e-3)
+    t.add_argument("--seed", type=int, default=0)
+    t.add_argument("--workers", type=int, default=1, help="data-generating processes")
+    t.add_argument("--threads", type=int, default=2, help="torch threads for training")
+    t.add_argument("--resume", action="store_true", help="continue from OUT.ckpt")
+    t.add_argument("--force", action="store_true", help="overwrite OUT")
+    t.set_defaults(func=_cmd_train)
+    return p
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point; returns the exit status (2 for bad input, with one line on stderr)."""
+    args = _parser().parse_args(argv)
+    for name in ("n", "samples", "epochs", "batch_size", "workers", "threads"):
+        value = getattr(args, name, None)
+        if value is not None and value < (0 if name == "workers" else 1):
+            print(f"socialnav: error: --{name.replace('_', '-')} must be positive", file=sys.stderr)
+            return 2
+    try:
+        return int(args.func(args))
+    except UserError as err:
+        print(f"socialnav: error: {err}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("socialnav: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

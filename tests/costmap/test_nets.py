@@ -1,0 +1,84 @@
+import numpy as np
+import pytest
+import torch
+
+from costmap.errors import ModelError
+from costmap.grid import INPUT_CHANNELS
+from costmap.model import DEFAULT_WEIGHTS, CostModel, load_model, save_weights
+from costmap.nets import PaperNet, SocialUNet, build, count_parameters
+
+
+def test_paper_architecture_has_342049_parameters():
+    assert count_parameters(PaperNet()) == 342_049
+
+
+@pytest.mark.parametrize("arch", ["paper", "sunet"])
+def test_shapes(arch):
+    out = build(arch)(torch.zeros(3, INPUT_CHANNELS, 120, 120))
+    assert out.shape == (3, 1, 120, 120)
+
+
+def test_paper_net_sees_the_papers_colour_encoding():
+    # white background, person (0, 255, 255), goal (255, 0, 255), scaled by 1/255
+    net = PaperNet()
+    seen = {}
+
+    def grab(module, inputs):
+        seen["x"] = inputs[0]
+
+    net.enc[0].register_forward_pre_hook(grab)
+    x = torch.zeros(1, INPUT_CHANNELS, 120, 120)
+    x[0, 0, 5, 5] = 1.0
+    x[0, 1, 7, 7] = 1.0
+    net(x)
+    img = seen["x"][0]
+    assert img[:, 0, 0].tolist() == [1.0, 1.0, 1.0]
+    assert img[:, 5, 5].tolist() == [0.0, 1.0, 1.0]
+    assert img[:, 7, 7].tolist() == [1.0, 0.0, 1.0]
+
+
+def test_unknown_architecture():
+    with pytest.raises(ValueError, match="unknown architecture 'resnet'"):
+        build("resnet")
+
+
+def test_weights_round_trip_and_traced_inference_matches_eager(tmp_path):
+    torch.manual_seed(0)
+    net = SocialUNet()
+    save_weights(net, "sunet", tmp_path / "w.safetensors", {"command": "test"})
+    model = load_model(tmp_path / "w.safetensors")
+    assert model.arch == "sunet" and model.meta["command"] == "test"
+    rng = np.random.default_rng(0)
+    people = rng.uniform(-10, 10, (6, 2))
+    cost = model.predict(people, np.array([2.0, 3.0]))
+    from costmap.grid import rasterize
+
+    with torch.inference_mode():
+        eager = torch.sigmoid(
+            net.eval()(torch.from_numpy(rasterize(people, np.array([2.0, 3.0]))[None]))
+        )
+    np.testing.assert_allclose(cost, eager[0, 0].numpy(), atol=1e-5)
+    assert cost.shape == (120, 120) and cost.dtype == np.float32
+
+
+def test_bad_weights_files(tmp_path):
+    with pytest.raises(ModelError, match="weights not found"):
+        load_model(tmp_path / "missing.safetensors")
+    junk = tmp_path / "junk.safetensors"
+    junk.write_bytes(b"\x00" * 64)
+    with pytest.raises(ModelError, match="not a readable safetensors file"):
+        load_model(junk)
+    save_weights(PaperNet(), "sunet", tmp_path / "wrong.safetensors", {})
+    with pytest.raises(ModelError, match="do not fit architecture 'sunet'"):
+        load_model(tmp_path / "wrong.safetensors")
+
+
+def test_predict_grids_validates_shape():
+    model = CostModel(SocialUNet(), "sunet")
+    with pytest.raises(ModelError, match=r"expected shape \(_, 6, 120, 120\)"):
+        model.predict_grids(np.zeros((1, 3, 120, 120)))
+    assert model.predict_scenes([]).shape == (0, 120, 120)
+
+
+def test_shipped_weights_exist():
+    assert DEFAULT_WEIGHTS.is_file()

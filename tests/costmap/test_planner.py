@@ -1,0 +1,67 @@
+import numpy as np
+import pytest
+
+from costmap.errors import GridError
+from costmap.planner import PlannerConfig, plan
+
+
+def _length(path):
+    return float(np.linalg.norm(np.diff(path, axis=0), axis=1).sum())
+
+
+def test_free_grid_diagonal():
+    path = plan(np.zeros((5, 5)), (0, 0), (4, 4))
+    assert path.tolist() == [[i, i] for i in range(5)]
+
+
+def test_wall_forces_detour_of_hand_computed_length():
+    cost = np.zeros((5, 5))
+    cost[0:4, 2] = 1.0  # wall in column 2, open only at row 4
+    path = plan(cost, (0, 0), (0, 4))
+    assert [4, 2] in path.tolist()
+    assert _length(path) == pytest.approx(4 * np.sqrt(2) + 4)
+    assert all(cost[r, c] < 0.5 for r, c in path)
+
+
+def test_no_corner_cutting_between_two_blocked_cells():
+    cost = np.zeros((3, 3))
+    cost[0, 1] = cost[1, 0] = 1.0
+    assert plan(cost, (0, 0), (1, 1)) is None
+    cost[1, 0] = 0.0  # one side open: the diagonal step is allowed
+    assert plan(cost, (0, 0), (1, 1)).tolist() == [[0, 0], [1, 1]]
+
+
+def test_diagonal_wall_blocks():
+    cost = np.zeros((6, 6))
+    for i in range(6):
+        cost[i, 5 - i] = 1.0  # one-cell-thick anti-diagonal wall
+    assert plan(cost, (0, 0), (5, 5)) is None
+
+
+def test_threshold_and_graded_costs():
+    cost = np.zeros((3, 5))
+    cost = np.zeros((5, 5))
+    cost[2, 1:4] = 0.49  # below the threshold: passable but dear
+    straight = plan(cost, (2, 0), (2, 4), cfg=PlannerConfig(cost_weight=0.0))
+    assert straight.tolist() == [[2, c] for c in range(5)]
+    avoided = plan(cost, (2, 0), (2, 4), cfg=PlannerConfig(cost_weight=5.0))
+    assert not any(r == 2 and 1 <= c <= 3 for r, c in avoided)
+    cost[2, 1:4] = 0.5  # at the threshold: an obstacle
+    detour = plan(cost, (2, 0), (2, 4), cfg=PlannerConfig(cost_weight=0.0))
+    assert len(detour) == 5 and all(cost[r, c] < 0.5 for r, c in detour)
+
+
+def test_people_cells_are_obstacles_and_blocked_ends():
+    cost = np.zeros((5, 5))
+    people = (np.array([0, 1, 2, 3, 4]), np.array([2, 2, 2, 2, 2]))
+    assert plan(cost, (2, 0), (2, 4), people_cells=people) is None
+    assert plan(cost, (2, 0), (2, 2), people_cells=(np.array([2]), np.array([2]))) is None
+    cost[0, 0] = 1.0
+    assert plan(cost, (0, 0), (4, 4)) is None
+
+
+def test_bad_cells_raise():
+    with pytest.raises(GridError, match="outside the 5×5 grid"):
+        plan(np.zeros((5, 5)), (0, 0), (5, 0))
+    with pytest.raises(GridError, match="square"):
+        plan(np.zeros((5, 4)), (0, 0), (1, 1))

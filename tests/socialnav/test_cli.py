@@ -1,0 +1,90 @@
+import json
+
+import numpy as np
+import pytest
+import torch
+
+from costmap.model import save_weights
+from costmap.nets import SocialUNet
+from socialnav.cli import main
+
+
+@pytest.fixture(scope="module")
+def weights(tmp_path_factory):
+    torch.manual_seed(0)
+    path = tmp_path_factory.mktemp("w") / "w.safetensors"
+    save_weights(SocialUNet(), "sunet", path, {"command": "test"})
+    return path
+
+
+def _scenes(tmp_path, lines):
+    f = tmp_path / "scenes.jsonl"
+    f.write_text("\n".join(lines) + "\n")
+    return f
+
+
+def test_costmap_writes_one_map_per_scene(tmp_path, weights, capsys):
+    f = _scenes(
+        tmp_path,
+        [
+            json.dumps({"people": [[1, 2], [50, 0]], "goal": [3, 3]}),
+            json.dumps({"people": [], "goal": None}),
+        ],
+    )
+    out = tmp_path / "c.npz"
+    assert main(["costmap", "--scenes", str(f), "--out", str(out), "--model", str(weights)]) == 0
+    cost = np.load(out)["cost"]
+    assert cost.shape == (2, 120, 120) and cost.dtype == np.float32
+    assert cost.min() >= 0.0 and cost.max() <= 1.0
+    err = capsys.readouterr().err
+    assert "1 people outside the 24 m grid were left out" in err
+    assert "1 scenes have no goal" in err
+
+
+@pytest.mark.parametrize(
+    ("content", "message"),
+    [
+        ('{"people": [[1, NaN]], "goal": [0, 1]}', "scenes.jsonl:1: person 0 must be finite"),
+        ('{"people": [[1, 2]], "goal": [0, 1]}\n{oops', "scenes.jsonl:2: invalid JSON"),
+        ('{"people": [[1, 2, 3]]}', "scenes.jsonl:1: person 0 must be a pair of numbers"),
+    ],
+)
+def test_costmap_bad_input_exits_2_with_one_line(tmp_path, weights, capsys, content, message):
+    f = _scenes(tmp_path, [content])
+    out = tmp_path / "c.npz"
+    assert main(["costmap", "--scenes", str(f), "--out", str(out), "--model", str(weights)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert message in err and len(err.splitlines()) == 1
+    assert not out.exists() and not list(tmp_path.glob("*.npz"))
+
+
+def test_costmap_missing_files(tmp_path, weights, capsys):
+    assert main(["costmap", "--scenes", str(tmp_path / "nope.jsonl"), "--out", "x.npz"]) == 2
+    assert "scene file not found" in capsys.readouterr().err
+    f = _scenes(tmp_path, ['{"people": []}'])
+    args = ["costmap", "--scenes", str(f), "--out", str(tmp_path / "c.npz")]
+    assert main([*args, "--model", str(tmp_path / "none.safetensors")]) == 2
+    assert "weights not found" in capsys.readouterr().err
+    assert main(["costmap", "--scenes", str(f), "--out", str(tmp_path / "c.txt")]) == 2
+    assert "must name a .npz file" in capsys.readouterr().err
+
+
+def test_train_refuses_to_overwrite(tmp_path, capsys):
+    out = tmp_path / "w.safetensors"
+    out.write_bytes(b"x")
+    assert main(["train", "--out", str(out), "--samples", "64", "--epochs", "1"]) == 2
+    assert "pass --force" in capsys.readouterr().err
+    assert out.read_bytes() == b"x"
+
+
+def test_eval_prints_table(weights, capsys):
+    assert (
+        main(["eval", "--set", "queue", "--n", "6", "--model", str(weights), "--workers", "1"]) == 0
+    )
+    out = capsys.readouterr().out
+    assert "queue" in out and "95.75" in out and "no social map %" in out
+
+
+def test_positive_counts(capsys):
+    assert main(["eval", "--n", "0"]) == 2
+    assert "--n must be positive" in capsys.readouterr().err

@@ -1,0 +1,1 @@
+"""tracking: see DESIGN.md (not built yet)."""
