@@ -1,1 +1,1 @@
-"""calib: see DESIGN.md (not built yet)."""
+"""calib: rigid transforms, quaternions, camera models, the TF buffer."""

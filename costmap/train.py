@@ -17,7 +17,7 @@ import torch
 from torch.nn import functional as F
 from torch.utils.data import DataLoader, IterableDataset, get_worker_info
 
-from costmap.grid import rasterize
+from costmap.grid import INPUT_CHANNELS, rasterize
 from costmap.model import save_weights
 from costmap.nets import build, count_parameters
 from costmap.scenes import label, training_scene
@@ -41,6 +41,10 @@ class TrainConfig:
         views: dihedral views (rotations by 90° and mirror images, exact on the grid) drawn from
             each generated scene; more views cost less generation but repeat scenes.
         checkpoint_every: steps between checkpoints.
+        pos_weight: loss weight of obstacle cells relative to free ones; > 1 leans uncertain
+            cells towards obstacles, so walls come out without gaps.
+        goal_weight: extra loss weight within ≈ 1.5 m of the goal, where the U is closed and a
+            weak cap lets a planner cut in at the front.
     """
 
     arch: str = "sunet"
@@ -53,6 +57,8 @@ class TrainConfig:
     workers: int = 1
     views: int = 2
     checkpoint_every: int = 250
+    pos_weight: float = 2.0
+    goal_weight: float = 2.0
 
     @property
     def steps_per_epoch(self) -> int:
@@ -129,6 +135,7 @@ def train(
     command: str = "",
     evaluate: Callable[[torch.nn.Module], dict[str, float]] | None = None,
     progress: bool = True,
+    stop_after: int | None = None,
 ) -> dict[str, float]:
     """Train ``cfg.arch`` and write its weights to ``out`` (safetensors).
 
@@ -142,6 +149,7 @@ def train(
         command: the command line, recorded in the weights' metadata.
         evaluate: called with the network after each epoch; its metrics are logged and stored.
         progress: show a progress bar.
+        stop_after: end after this step with a checkpoint and no weights (as if interrupted).
 
     Returns:
         The final metrics (loss and whatever ``evaluate`` returned).
@@ -203,8 +211,14 @@ def train(
     net.train()
     ema = None
     t0 = time.perf_counter()
+    goal_blur = INPUT_CHANNELS - 1  # the wider Gaussian rendering of the goal
     for x, y in loader:
-        loss = F.binary_cross_entropy_with_logits(net(x), y)
+        weight = (
+            1.0
+            + (cfg.pos_weight - 1.0) * y
+            + cfg.goal_weight * (x[:, goal_blur : goal_blur + 1] > 0.1)
+        )
+        loss = F.binary_cross_entropy_with_logits(net(x), y, weight=weight)
         opt.zero_grad(set_to_none=True)
         loss.backward()
         opt.step()
@@ -228,6 +242,10 @@ def train(
                 )
                 t0 = time.perf_counter()
             save_checkpoint()
+        if stop_after is not None and step >= stop_after:
+            save_checkpoint()
+            bar.close()
+            return metrics
     bar.close()
     elapsed += time.perf_counter() - t0
     metrics["train_s"] = elapsed

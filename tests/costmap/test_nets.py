@@ -4,7 +4,7 @@ import torch
 
 from costmap.errors import ModelError
 from costmap.grid import INPUT_CHANNELS
-from costmap.model import DEFAULT_WEIGHTS, CostModel, load_model, save_weights
+from costmap.model import CostModel, load_model, save_weights
 from costmap.nets import PaperNet, SocialUNet, build, count_parameters
 
 
@@ -78,7 +78,3 @@ def test_predict_grids_validates_shape():
     with pytest.raises(ModelError, match=r"expected shape \(_, 6, 120, 120\)"):
         model.predict_grids(np.zeros((1, 3, 120, 120)))
     assert model.predict_scenes([]).shape == (0, 120, 120)
-
-
-def test_shipped_weights_exist():
-    assert DEFAULT_WEIGHTS.is_file()

@@ -143,3 +143,11 @@ def test_scene_validation():
 
 def test_test_set_sizes_are_the_papers():
     assert {k: v[1] for k, v in TEST_SETS.items()} == {"queue": 400, "groups": 300, "mixed": 300}
+
+
+def test_labels_turn_with_the_scene():
+    # the grid is symmetric about the robot, so a quarter turn of a scene turns its label exactly
+    s = generate_test_set("mixed", n=1)[0]
+    turn = np.array([[0.0, -1.0], [1.0, 0.0]])
+    turned = Scene(s.people @ turn.T, s.goal @ turn.T, s.queue, s.groups)
+    assert np.array_equal(label(s), np.rot90(label(turned), 1))
