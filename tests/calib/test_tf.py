@@ -66,7 +66,9 @@ def test_unknown_and_disconnected_frames():
     with pytest.raises(UnknownFrameError, match="unknown frame 'map'"):
         tf.lookup("map", "head", 0)
     tf.set_transform("world", "camera", 0, _t(), static=True)
-    with pytest.raises(ConnectivityError, match=r"tree of 'odom'.*tree of 'world'"):
+    with pytest.raises(
+        ConnectivityError, match=r"'camera' \(tree of 'world'\) and 'odom' \(tree of 'odom'\)"
+    ):
         tf.lookup("odom", "camera", 0)
 
 
