@@ -1,1 +1,1 @@
-"""bags: see DESIGN.md (not built yet)."""
+"""bags: reading and decoding robot recordings into records."""

@@ -1,0 +1,89 @@
+"""Records at the boundaries bags → perception and bags → tracking (see DESIGN.md).
+
+They live in ``calib`` because every stage may import it and nothing else they share.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from calib.camera import CameraModel
+from calib.errors import CalibError
+
+__all__ = ["RgbdFrame", "Scan"]
+
+
+@dataclass(frozen=True)
+class RgbdFrame:
+    """One registered colour + depth image pair.
+
+    Attributes:
+        stamp_ns: the colour image's header stamp [ns].
+        rgb: (H, W, 3) uint8, RGB order.
+        depth: (H, W) float32 [m], NaN where invalid, registered to ``rgb``.
+        camera: intrinsics of the colour camera (its ``frame_id`` is the optical frame).
+    """
+
+    stamp_ns: int
+    rgb: np.ndarray
+    depth: np.ndarray
+    camera: CameraModel
+
+    def __post_init__(self) -> None:
+        h, w = self.camera.height, self.camera.width
+        if self.rgb.shape != (h, w, 3) or self.rgb.dtype != np.uint8:
+            msg = f"rgb: expected uint8 shape ({h}, {w}, 3), got {self.rgb.dtype} {self.rgb.shape}"
+            raise CalibError(msg)
+        if self.depth.shape != (h, w) or self.depth.dtype != np.float32:
+            got = f"{self.depth.dtype} {self.depth.shape}"
+            msg = f"depth: expected float32 shape ({h}, {w}), got {got}"
+            raise CalibError(msg)
+
+
+@dataclass(frozen=True)
+class Scan:
+    """A planar laser scan.
+
+    Attributes:
+        stamp_ns: header stamp [ns].
+        frame_id: the scanner's frame.
+        angle_min: angle of the first ray [rad].
+        angle_increment: angle between rays [rad].
+        ranges: (N,) float32 [m]; NaN, inf or values outside [range_min, range_max] mean no return.
+        range_min, range_max: valid range [m].
+    """
+
+    stamp_ns: int
+    frame_id: str
+    angle_min: float
+    angle_increment: float
+    ranges: np.ndarray
+    range_min: float
+    range_max: float
+
+    def __post_init__(self) -> None:
+        r = np.asarray(self.ranges, dtype=np.float32)
+        if r.ndim != 1:
+            msg = f"ranges: expected shape (N,), got {r.shape}"
+            raise CalibError(msg)
+        if self.angle_increment == 0 or not np.isfinite(self.angle_increment):
+            msg = f"angle_increment must be finite and non-zero, got {self.angle_increment}"
+            raise CalibError(msg)
+        object.__setattr__(self, "ranges", r)
+
+    @classmethod
+    def empty(cls, stamp_ns: int = 0, frame_id: str = "") -> Scan:
+        return cls(stamp_ns, frame_id, 0.0, 1.0, np.zeros(0, np.float32), 0.0, 0.0)
+
+    @property
+    def angles(self) -> np.ndarray:
+        """(N,) angle of each ray [rad]."""
+        return self.angle_min + self.angle_increment * np.arange(len(self.ranges))
+
+    @property
+    def valid(self) -> np.ndarray:
+        """(N,) which rays returned a hit within [range_min, range_max]."""
+        r = self.ranges
+        return np.isfinite(r) & (r >= self.range_min) & (r <= self.range_max)
