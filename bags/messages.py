@@ -1,0 +1,170 @@
+"""Building rosbags messages (ROS 1 or ROS 2 flavour) from records, for writing recordings."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from calib.camera import CameraModel
+from calib.records import Scan
+from calib.transform import Transform
+
+__all__ = ["MessageFactory"]
+
+
+class MessageFactory:
+    """Messages of one typestore; ``ros1`` selects ROS 1 field names (``K``, ``seq``).
+
+    Args:
+        typestore: a rosbags typestore (see ``bags.reader.typestore_for``).
+        ros1: whether the store is a ROS 1 one.
+    """
+
+    def __init__(self, typestore: Any, ros1: bool) -> None:
+        self.store = typestore
+        self.ros1 = ros1
+        self._t = typestore.types
+
+    def serialize(self, msg: Any) -> bytes:
+        """Bytes for a bag of this flavour (ROS 1 or CDR)."""
+        if self.ros1:
+            return bytes(self.store.serialize_ros1(msg, msg.__msgtype__))
+        return bytes(self.store.serialize_cdr(msg, msg.__msgtype__))
+
+    def time(self, ns: int) -> Any:
+        return self._t["builtin_interfaces/msg/Time"](
+            sec=int(ns // 1_000_000_000), nanosec=int(ns % 1_000_000_000)
+        )
+
+    def header(self, ns: int, frame_id: str) -> Any:
+        h = self._t["std_msgs/msg/Header"]
+        if self.ros1:
+            return h(seq=0, stamp=self.time(ns), frame_id=frame_id)
+        return h(stamp=self.time(ns), frame_id=frame_id)
+
+    def image(self, ns: int, frame_id: str, array: np.ndarray, encoding: str) -> Any:
+        """sensor_msgs/Image from (H, W[, C]) pixels in ``encoding`` (little endian)."""
+        a = np.ascontiguousarray(array)
+        h, w = a.shape[:2]
+        data = a.reshape(h, -1).view(np.uint8).reshape(-1)
+        return self._t["sensor_msgs/msg/Image"](
+            header=self.header(ns, frame_id),
+            height=h,
+            width=w,
+            encoding=encoding,
+            is_bigendian=0,
+            step=data.size // h,
+            data=data,
+        )
+
+    def compressed_image(self, ns: int, frame_id: str, payload: bytes, fmt: str) -> Any:
+        return self._t["sensor_msgs/msg/CompressedImage"](
+            header=self.header(ns, frame_id),
+            format=fmt,
+            data=np.frombuffer(payload, dtype=np.uint8),
+        )
+
+    def camera_info(self, ns: int, cam: CameraModel) -> Any:
+        P = np.zeros((3, 4))
+        P[:, :3] = cam.K
+        mats = {
+            "D": cam.D.copy(),
+            "K": cam.K.ravel().copy(),
+            "R": np.eye(3).ravel(),
+            "P": P.ravel(),
+        }
+        if not self.ros1:
+            mats = {k.lower(): v for k, v in mats.items()}
+        roi = self._t["sensor_msgs/msg/RegionOfInterest"](
+            x_offset=0, y_offset=0, height=0, width=0, do_rectify=False
+        )
+        return self._t["sensor_msgs/msg/CameraInfo"](
+            header=self.header(ns, cam.frame_id),
+            height=cam.height,
+            width=cam.width,
+            distortion_model=cam.distortion_model
+            if cam.distortion_model != "none"
+            else "plumb_bob",
+            binning_x=0,
+            binning_y=0,
+            roi=roi,
+            **mats,
+        )
+
+    def scan(self, s: Scan) -> Any:
+        n = len(s.ranges)
+        return self._t["sensor_msgs/msg/LaserScan"](
+            header=self.header(s.stamp_ns, s.frame_id),
+            angle_min=s.angle_min,
+            angle_max=s.angle_min + s.angle_increment * max(n - 1, 0),
+            angle_increment=s.angle_increment,
+            time_increment=0.0,
+            scan_time=0.0,
+            range_min=s.range_min,
+            range_max=s.range_max,
+            ranges=np.asarray(s.ranges, np.float32),
+            intensities=np.zeros(0, np.float32),
+        )
+
+    def _vec3(self, v: np.ndarray) -> Any:
+        return self._t["geometry_msgs/msg/Vector3"](x=float(v[0]), y=float(v[1]), z=float(v[2]))
+
+    def _quat(self, q: np.ndarray) -> Any:
+        return self._t["geometry_msgs/msg/Quaternion"](
+            x=float(q[0]), y=float(q[1]), z=float(q[2]), w=float(q[3])
+        )
+
+    def pose(self, tr: Transform) -> Any:
+        p = tr.translation
+        return self._t["geometry_msgs/msg/Pose"](
+            position=self._t["geometry_msgs/msg/Point"](
+                x=float(p[0]), y=float(p[1]), z=float(p[2])
+            ),
+            orientation=self._quat(tr.quat),
+        )
+
+    def tf(self, items: list[tuple[str, str, int, Transform]]) -> Any:
+        """tf2_msgs/TFMessage from (parent, child, stamp_ns, transform)."""
+        stamped = [
+            self._t["geometry_msgs/msg/TransformStamped"](
+                header=self.header(ns, parent),
+                child_frame_id=child,
+                transform=self._t["geometry_msgs/msg/Transform"](
+                    translation=self._vec3(tr.translation), rotation=self._quat(tr.quat)
+                ),
+            )
+            for parent, child, ns, tr in items
+        ]
+        return self._t["tf2_msgs/msg/TFMessage"](transforms=stamped)
+
+    def pose_stamped(self, ns: int, frame_id: str, tr: Transform) -> Any:
+        return self._t["geometry_msgs/msg/PoseStamped"](
+            header=self.header(ns, frame_id), pose=self.pose(tr)
+        )
+
+    def pose_array(self, ns: int, frame_id: str, xy: np.ndarray) -> Any:
+        poses = [self.pose(Transform(np.eye(3), np.array([x, y, 0.0]))) for x, y in xy]
+        return self._t["geometry_msgs/msg/PoseArray"](header=self.header(ns, frame_id), poses=poses)
+
+    def occupancy_grid(
+        self,
+        ns: int,
+        frame_id: str,
+        origin_xy: np.ndarray,
+        resolution: float,
+        values: np.ndarray,
+        size: int,
+    ) -> Any:
+        """nav_msgs/OccupancyGrid; ``values`` int8 row-major (size × size)."""
+        origin = Transform(np.eye(3), np.array([origin_xy[0], origin_xy[1], 0.0]))
+        info = self._t["nav_msgs/msg/MapMetaData"](
+            map_load_time=self.time(ns),
+            resolution=float(resolution),
+            width=size,
+            height=size,
+            origin=self.pose(origin),
+        )
+        return self._t["nav_msgs/msg/OccupancyGrid"](
+            header=self.header(ns, frame_id), info=info, data=np.asarray(values, np.int8)
+        )
