@@ -30,7 +30,11 @@ class FloorConfig:
             noisy far depth, lower it to reject low clutter.
         max_tilt_deg: largest angle between the floor normal and the camera's "up" (−y of the
             optical frame); planes tilted more (walls, people) are rejected.
+        max_roll_deg: largest camera roll accepted; robot heads do not roll much, and a
+            steeply rolled "floor" is a wall or a person.
         min_inliers: fewest supporting points for an estimate.
+        min_inlier_fraction: least share of the sampled points on the floor; below it the floor
+            is not really in view (shiny floors give no depth) and no estimate is made.
         max_range: ignore depth beyond this [m] (noise grows with range²).
     """
 
@@ -38,7 +42,9 @@ class FloorConfig:
     iterations: int = 300
     inlier_distance: float = 0.02
     max_tilt_deg: float = 70.0
+    max_roll_deg: float = 20.0
     min_inliers: int = 300
+    min_inlier_fraction: float = 0.15
     max_range: float = 6.0
 
 
@@ -101,6 +107,7 @@ def estimate_floor(
     pts = camera.backproject(px, depth[rows[pick], cols[pick]])
     up_prior = np.array([0.0, -1.0, 0.0])
     cos_max = np.cos(np.deg2rad(cfg.max_tilt_deg))
+    max_roll = np.deg2rad(cfg.max_roll_deg)
     best: tuple[int, np.ndarray, float] | None = None
     for _ in range(cfg.iterations):
         hyp = _plane(pts[rng.choice(len(pts), 3, replace=False)])
@@ -109,14 +116,18 @@ def estimate_floor(
         n, d = hyp
         if d < 0:  # orient the normal towards the camera (origin on the positive side)
             n, d = -n, -d
-        if n @ up_prior < cos_max:
+        if n @ up_prior < cos_max or abs(np.arctan2(-n[0], -n[1])) > max_roll:
             continue
         count = int(np.sum(np.abs(pts @ n + d) < cfg.inlier_distance))
         if best is None or count > best[0]:
             best = (count, n, d)
-    if best is None or best[0] < cfg.min_inliers:
+    need = max(cfg.min_inliers, int(cfg.min_inlier_fraction * len(pts)))
+    if best is None or best[0] < need:
         found = 0 if best is None else best[0]
-        msg = f"no floor plane found ({found} supporting points, need {cfg.min_inliers})"
+        msg = (
+            f"no floor plane found: the best has {found} of {len(pts)} depth points, "
+            f"need {need}; is the floor in view with valid depth?"
+        )
         raise CalibError(msg)
     _, n, d = best
     inl = pts[np.abs(pts @ n + d) < cfg.inlier_distance]

@@ -49,3 +49,19 @@ def test_no_floor_is_an_error():
         estimate_floor(np.full((480, 640), np.nan), CAM, np.random.default_rng(0))
     with pytest.raises(CalibError, match=r"expected shape \(480, 640\)"):
         estimate_floor(np.zeros((10, 10)), CAM, np.random.default_rng(0))
+
+
+def test_real_hsr_frames_without_floor_depth_are_refused():
+    # the HSR recordings show a shiny floor with no valid depth: no estimate, a clear error
+    from pathlib import Path
+
+    from bags.reader import Recording, SyncConfig
+
+    real = Path(__file__).resolve().parents[3] / "shared" / "data" / "real"
+    bags = sorted(real.glob("hero_rgbd_person_*.bag"))
+    if not bags:
+        pytest.skip("shared/data/real not present")
+    with Recording([bags[1]], sync=SyncConfig(pair_tolerance_ns=400_000_000)) as rec:
+        frame = next(rec.frames()).rgbd
+    with pytest.raises(CalibError, match="is the floor in view with valid depth"):
+        estimate_floor(frame.depth, frame.camera, np.random.default_rng(0))
