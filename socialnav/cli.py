@@ -102,6 +102,27 @@ def _cmd_train(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_calib(args: argparse.Namespace) -> int:
+    from bags.errors import BagError
+    from calib.errors import CalibError
+    from socialnav.calibrate import calibrate
+
+    out = Path(args.out) if args.out else None
+    if out is not None and out.exists() and not args.force:
+        raise UserError(f"{out} exists; pass --force to overwrite it")
+    try:
+        report = calibrate([Path(b) for b in args.bag], frames=args.frames)
+    except (BagError, CalibError) as err:
+        raise UserError(str(err)) from err
+    print("\n".join(report.lines()))
+    if out is not None:
+        tmp = out.with_name(out.name + ".tmp")
+        tmp.write_text(report.calibration().to_yaml(), encoding="utf-8")
+        tmp.replace(out)
+        print(f"wrote {out}")
+    return 0
+
+
 def _cmd_demo(args: argparse.Namespace) -> int:
     from socialnav.demo import run_demo
 
@@ -139,6 +160,13 @@ def _parser() -> argparse.ArgumentParser:
     e.add_argument("--workers", type=int, default=2, help="planning processes (default: 2)")
     e.set_defaults(func=_cmd_eval)
 
+    k = sub.add_parser("calib", help="estimate the camera pose from the floor; compare with TF")
+    k.add_argument("bag", nargs="+", help="a recording (ROS 1 .bag or ROS 2 folder; parts of one)")
+    k.add_argument("--out", help="write the estimate as a calibration YAML file")
+    k.add_argument("--frames", type=int, default=10, help="frames to use (default: 10)")
+    k.add_argument("--force", action="store_true", help="overwrite --out")
+    k.set_defaults(func=_cmd_calib)
+
     t = sub.add_parser("train", help="train a network on generated scenes")
     t.add_argument("--out", required=True, help="weights file to write (.safetensors)")
     t.add_argument("--arch", default="sunet", choices=["sunet", "paper"])
@@ -158,7 +186,7 @@ def _parser() -> argparse.ArgumentParser:
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point; returns the exit status (2 for bad input, with one line on stderr)."""
     args = _parser().parse_args(argv)
-    for name in ("n", "samples", "epochs", "batch_size", "workers", "threads"):
+    for name in ("n", "samples", "epochs", "batch_size", "workers", "threads", "frames"):
         value = getattr(args, name, None)
         if value is not None and value < (0 if name == "workers" else 1):
             print(f"socialnav: error: --{name.replace('_', '-')} must be positive", file=sys.stderr)
