@@ -327,7 +327,16 @@ class Recording:
     def _messages(self, roles: Sequence[str]) -> Iterator[tuple[str, int, Any]]:
         wanted = {getattr(self.topics, r): r for r in roles if getattr(self.topics, r)}
         conns = [c for c in self._reader.connections if c.topic in wanted]
-        for conn, t, raw in self._reader.messages(connections=conns):
+        t = 0
+        stream = self._reader.messages(connections=conns)
+        while True:
+            try:
+                conn, t, raw = next(stream)
+            except StopIteration:
+                return
+            except Exception as err:  # a damaged chunk mid-file: stop with a clear error
+                msg = f"{', '.join(map(str, self.paths))} is damaged after {t / 1e9:.3f} s: {err}"
+                raise BagError(msg) from err
             try:
                 msg = self._reader.deserialize(raw, conn.msgtype)
             except Exception:  # a corrupt payload: count it, keep reading

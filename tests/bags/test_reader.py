@@ -118,3 +118,12 @@ def test_real_leg_tracker_scans():
     assert len(scans) == 1265
     assert scans[0].frame_id == "laser" and len(scans[0].ranges) == 512
     assert scans[0].range_max == pytest.approx(5.6, abs=0.01)
+
+
+@pytest.mark.parametrize("storage", ["ros1", "mcap", "sqlite3"])
+def test_truncated_recordings_fail_cleanly(tmp_path, storage):
+    path = write_recording(tmp_path / ("r.bag" if storage == "ros1" else "r"), storage)
+    f = path if path.is_file() else next(q for q in path.iterdir() if q.suffix in (".mcap", ".db3"))
+    f.write_bytes(f.read_bytes()[: f.stat().st_size // 2])
+    with pytest.raises(BagError, match=r"cannot read|is damaged"), Recording([path]) as rec:
+        list(rec.frames())
