@@ -13,15 +13,7 @@ import numpy as np
 
 from costmap.errors import GridError
 
-__all__ = [
-    "BLUR_SIGMAS",
-    "CHANNELS",
-    "GRID",
-    "INPUT_CHANNELS",
-    "GridSpec",
-    "SocialCostmap",
-    "rasterize",
-]
+__all__ = ["BLUR_SIGMAS", "GRID", "INPUT_CHANNELS", "GridSpec", "SocialCostmap", "rasterize"]
 
 
 @dataclass(frozen=True)
@@ -109,16 +101,8 @@ def _splat(channel: np.ndarray, xy: np.ndarray, spec: GridSpec) -> None:
 
 #: Widths [m] of the Gaussian renderings of people and goal that follow the point channels.
 BLUR_SIGMAS = (0.3, 0.7)
-#: Channel names of the network input, in order.
-CHANNELS = (
-    "people",
-    "goal",
-    *(f"{what}_blur_{s:g}m" for s in BLUR_SIGMAS for what in ("people", "goal")),
-    "goal_nearness",
-)
-INPUT_CHANNELS = len(CHANNELS)
-#: Distance over which the goal-nearness field falls from 1 (at the goal) to 0 [m].
-GOAL_FIELD_RANGE = 24.0
+#: Channels of the network input: people and goal as points, then each blur of both.
+INPUT_CHANNELS = 2 + 2 * len(BLUR_SIGMAS)
 
 
 def _gauss(channel: np.ndarray, xy: np.ndarray, sigma: float, spec: GridSpec) -> None:
@@ -159,10 +143,6 @@ def rasterize(
         paper's one-pixel encoding with sub-cell placement. Then, for each width in
         ``BLUR_SIGMAS``, people and goal rendered as Gaussian bumps (peak 1, overlapping bumps
         add): smooth fields whose level sets give distances to people, exact below a cell.
-        Last, goal nearness 1 − distance / ``GOAL_FIELD_RANGE`` (clipped at 0; all 0 without a
-        goal): its slope tells every cell which way the goal lies, so the tail of a long queue
-        can be told from its head far from the goal. It is invariant under rotations and
-        mirror images of the scene, as the training augmentation requires.
     """
     people = np.asarray(people_xy, dtype=np.float64).reshape(-1, 2)
     if not np.all(np.isfinite(people)):
@@ -181,10 +161,6 @@ def rasterize(
     for k, sigma in enumerate(BLUR_SIGMAS):
         _gauss(out[2 + 2 * k], people, sigma, spec)
         _gauss(out[3 + 2 * k], goal, sigma, spec)
-    if len(goal):
-        X, Y = spec.cell_centers()
-        dist = np.hypot(X - goal[0, 0], Y - goal[0, 1])
-        out[-1] = np.clip(1.0 - dist / GOAL_FIELD_RANGE, 0.0, 1.0)
     return out.astype(np.float32)
 
 

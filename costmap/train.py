@@ -17,7 +17,7 @@ import torch
 from torch.nn import functional as F
 from torch.utils.data import DataLoader, IterableDataset, get_worker_info
 
-from costmap.grid import BLUR_SIGMAS, CHANNELS, rasterize
+from costmap.grid import INPUT_CHANNELS, rasterize
 from costmap.model import save_weights
 from costmap.nets import build, count_parameters
 from costmap.scenes import label, training_scene
@@ -211,7 +211,7 @@ def train(
     net.train()
     ema = None
     t0 = time.perf_counter()
-    goal_blur = CHANNELS.index(f"goal_blur_{max(BLUR_SIGMAS):g}m")
+    goal_blur = INPUT_CHANNELS - 1  # the wider Gaussian rendering of the goal
     for x, y in loader:
         weight = (
             1.0

@@ -2,15 +2,7 @@ import numpy as np
 import pytest
 
 from costmap.errors import GridError
-from costmap.grid import (
-    BLUR_SIGMAS,
-    CHANNELS,
-    GRID,
-    INPUT_CHANNELS,
-    GridSpec,
-    SocialCostmap,
-    rasterize,
-)
+from costmap.grid import BLUR_SIGMAS, GRID, INPUT_CHANNELS, GridSpec, SocialCostmap, rasterize
 
 
 def test_person_lands_in_hand_computed_cell_and_back():
@@ -91,12 +83,3 @@ def test_gaussian_channels_peak_at_the_exact_position():
 def test_gaussian_bumps_clip_at_the_grid_edge():
     x = rasterize(np.array([[-11.9, -11.9]]), np.array([11.9, 11.9]))
     assert x[2, 0, 0] == pytest.approx(1.0) and x[5, 119, 119] == pytest.approx(1.0)
-
-
-def test_goal_nearness_field():
-    x = rasterize(np.zeros((0, 2)), np.array([0.1, 0.1]))
-    near = x[CHANNELS.index("goal_nearness")]
-    assert near[60, 60] == pytest.approx(1.0)  # the goal's own cell centre
-    assert near[60, 90] == pytest.approx(1.0 - 6.0 / 24.0)  # 6 m away along +x
-    assert near.min() >= 0.0
-    assert not rasterize(np.zeros((0, 2)), None)[CHANNELS.index("goal_nearness")].any()

@@ -75,6 +75,6 @@ def test_bad_weights_files(tmp_path):
 
 def test_predict_grids_validates_shape():
     model = CostModel(SocialUNet(), "sunet")
-    with pytest.raises(ModelError, match=r"expected shape \(_, 7, 120, 120\)"):
+    with pytest.raises(ModelError, match=r"expected shape \(_, 6, 120, 120\)"):
         model.predict_grids(np.zeros((1, 3, 120, 120)))
     assert model.predict_scenes([]).shape == (0, 120, 120)

@@ -13,7 +13,7 @@ def test_batches_are_deterministic_and_labelled():
     x1, y1 = make_batch(5, 3, 8, 2)
     x2, y2 = make_batch(5, 3, 8, 2)
     assert np.array_equal(x1, x2) and np.array_equal(y1, y2)
-    assert x1.shape == (8, 7, 120, 120) and y1.shape == (8, 1, 120, 120)
+    assert x1.shape == (8, 6, 120, 120) and y1.shape == (8, 1, 120, 120)
     assert set(np.unique(y1)) <= {0.0, 1.0}
     assert not np.array_equal(make_batch(5, 4, 8, 2)[0], x1)
 
