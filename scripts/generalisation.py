@@ -51,13 +51,13 @@ FAMILIES = {
         ),
         lambda s: _goal_group_distance(s) < 1.0,
     ),
-    "queue + group ≤ 1.5 m from the goal": (
+    "queue + group ≤ 2.5 m from the goal": (
         SceneParams(
             queue=QueueParams(n_people=(2, 9)),
             groups=GroupParams(n_groups=(1, 3), n_people=(2, 4)),
             goal_group_clearance=0.45,
         ),
-        lambda s: _goal_group_distance(s) < 1.5,
+        lambda s: _goal_group_distance(s) < 2.5,
     ),
 }
 
@@ -67,13 +67,16 @@ def main() -> None:
     ap.add_argument("--model", help="weights (default: the shipped model)")
     ap.add_argument("--n", type=int, default=200, help="scenes per family")
     ap.add_argument("--seed", type=int, default=2024)
+    ap.add_argument("--only", default="", help="run the families whose name contains this")
     args = ap.parse_args()
     model = load_model(args.model)
     rng = np.random.default_rng(args.seed)
     print(f"{'family':36s} {'samples':>7s} {'ours %':>7s} {'no social map %':>16s}")
     for name, (params, keep) in FAMILIES.items():
+        if args.only not in name:
+            continue
         scenes: list[Scene] = []
-        for _ in range(200 * args.n):
+        for _ in range(50 * args.n):
             s = sample_scene(rng, params)
             if keep(s):
                 scenes.append(s)
