@@ -1,13 +1,10 @@
-from pathlib import Path
-
 import numpy as np
 import pytest
 
 from bags.errors import BagError
 from bags.reader import IMAGE, Recording, SyncConfig, resolve_topics
 from tests.bags.conftest import MS, write_recording
-
-REAL = Path(__file__).resolve().parents[3] / "shared" / "data" / "real"
+from tests.realdata import REAL
 
 
 def test_frames_in_all_storage_formats(recording):

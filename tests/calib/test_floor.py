@@ -53,12 +53,10 @@ def test_no_floor_is_an_error():
 
 def test_real_hsr_frames_without_floor_depth_are_refused():
     # the HSR recordings show a shiny floor with no valid depth: no estimate, a clear error
-    from pathlib import Path
-
     from bags.reader import Recording, SyncConfig
+    from tests.realdata import REAL
 
-    real = Path(__file__).resolve().parents[3] / "shared" / "data" / "real"
-    bags = sorted(real.glob("hero_rgbd_person_*.bag"))
+    bags = sorted(REAL.glob("hero_rgbd_person_*.bag"))
     if not bags:
         pytest.skip("shared/data/real not present")
     with Recording([bags[1]], sync=SyncConfig(pair_tolerance_ns=400_000_000)) as rec:
