@@ -70,6 +70,11 @@ def _cmd_eval(args: argparse.Namespace) -> int:
     t0 = time.perf_counter()
     results = run_evaluation(names, models, n=args.n, seed=args.seed, workers=args.workers)
     print(evaluation_table(results))
+    for name, model in models.items():
+        print(
+            f"{name}: {model.arch}, trained by: {model.meta.get('command', '?')}; "
+            f"at the end: {model.meta.get('metrics', '?')}"
+        )
     print(f"({time.perf_counter() - t0:.1f} s)")
     return 0
 
