@@ -20,9 +20,15 @@ MS = 1_000_000
 
 
 def write_recording(
-    path: Path, storage: str, *, n: int = 5, depth_offset_ns: int = 2 * MS, ros2_names: bool = True
+    path: Path,
+    storage: str,
+    *,
+    n: int = 5,
+    depth_offset_ns: int = 2 * MS,
+    ros2_names: bool = True,
+    start_ms: int = 1_000,
 ) -> Path:
-    """n RGB-D frames at 10 Hz from 1 s, camera_info first, TF, scans at 20 Hz, one goal.
+    """n RGB-D frames at 10 Hz from ``start_ms``, camera_info first, TF, scans at 20 Hz, a goal.
 
     storage: "mcap", "sqlite3" or "ros1". Pixel (0, 0) of frame k holds red = k, depth = 1 + k.
     """
@@ -44,7 +50,7 @@ def write_recording(
         def conn(topic, msg):
             return writer.add_connection(topic, msg.__msgtype__, typestore=store)
 
-        t0 = 1_000 * MS
+        t0 = start_ms * MS
         info = f.camera_info(t0, CAM)
         c_info = conn(f"{pre}/rgb/camera_info", info)
         writer.write(c_info, t0, f.serialize(info))

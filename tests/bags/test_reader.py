@@ -124,3 +124,20 @@ def test_truncated_recordings_fail_cleanly(tmp_path, storage):
     f.write_bytes(f.read_bytes()[: f.stat().st_size // 2])
     with pytest.raises(BagError, match=r"cannot read|is damaged"), Recording([path]) as rec:
         list(rec.frames())
+
+
+def test_recording_split_over_two_ros1_files(tmp_path):
+    a = write_recording(tmp_path / "a.bag", "ros1", n=3)
+    b = write_recording(tmp_path / "b.bag", "ros1", n=3, start_ms=2_000)
+    with Recording([a, b]) as rec:
+        stamps = [f.rgbd.stamp_ns // MS for f in rec.frames()]
+    assert stamps == [1_000, 1_100, 1_200, 2_000, 2_100, 2_200]
+
+
+@pytest.mark.skipif(not REAL.is_dir(), reason="shared/data/real not present")
+def test_cli_on_a_bag_without_camera_topics(capsys):
+    from socialnav.cli import main
+
+    assert main(["calib", str(REAL / "leg_tracker_demo_stationary_simple_environment.bag")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "no rgb topic found" in err and len(err.splitlines()) == 1
