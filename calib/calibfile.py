@@ -30,11 +30,23 @@ from calib.camera import CameraModel
 from calib.errors import CalibError
 from calib.transform import Transform, rpy_to_matrix
 
-__all__ = ["BODY_FROM_OPTICAL", "Calibration", "camera_pose", "read_calibration"]
+__all__ = ["BODY_FROM_OPTICAL", "Calibration", "body_rpy", "camera_pose", "read_calibration"]
 
 #: Rotation from the optical frame (x right, y down, z forward) to a body frame (x forward,
 #: y left, z up).
 BODY_FROM_OPTICAL = np.array([[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]])
+
+
+def body_rpy(rotation: np.ndarray) -> tuple[float, float, float]:
+    """Roll, pitch (positive looks down), yaw [rad] of the camera body for an optical-frame
+    rotation in the robot frame (inverse of ``camera_pose``'s rotation)."""
+    body = np.asarray(rotation) @ BODY_FROM_OPTICAL.T
+    pitch = float(np.arcsin(np.clip(-body[2, 0], -1.0, 1.0)))
+    return (
+        float(np.arctan2(body[2, 1], body[2, 2])),
+        pitch,
+        float(np.arctan2(body[1, 0], body[0, 0])),
+    )
 
 
 def camera_pose(xyz: np.ndarray, roll: float, pitch: float, yaw: float) -> Transform:
@@ -60,10 +72,7 @@ class Calibration:
 
     def to_yaml(self) -> str:
         """The file format above (inverse of ``read_calibration``)."""
-        body = self.pose.rotation @ BODY_FROM_OPTICAL.T
-        pitch = float(np.arcsin(np.clip(-body[2, 0], -1.0, 1.0)))
-        roll = float(np.arctan2(body[2, 1], body[2, 2]))
-        yaw = float(np.arctan2(body[1, 0], body[0, 0]))
+        roll, pitch, yaw = body_rpy(self.pose.rotation)
         doc: dict[str, object] = {
             "robot_frame": self.robot_frame,
             "camera_frame": self.camera_frame,

@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 
 from bags.reader import Recording, SyncConfig
-from calib.calibfile import BODY_FROM_OPTICAL, Calibration
+from calib.calibfile import Calibration, body_rpy
 from calib.errors import CalibError, TfLookupError
 from calib.floor import FloorEstimate, estimate_floor
 
@@ -52,13 +52,6 @@ class CalibReport:
         return Calibration(self.robot_frame, self.camera_frame, self.estimate.pose(), None)
 
 
-def _tf_view(pose_rotation: np.ndarray) -> tuple[float, float]:
-    body = pose_rotation @ BODY_FROM_OPTICAL.T
-    pitch = float(np.arcsin(np.clip(-body[2, 0], -1.0, 1.0)))
-    roll = float(np.arctan2(body[2, 1], body[2, 2]))
-    return pitch, roll
-
-
 def calibrate(
     paths: list[Path],
     *,
@@ -91,7 +84,8 @@ def calibrate(
             except TfLookupError:
                 pass
             else:
-                tf_vals.append((float(pose.translation[2]), *_tf_view(pose.rotation)))
+                roll, pitch, _ = body_rpy(pose.rotation)
+                tf_vals.append((float(pose.translation[2]), pitch, roll))
             if len(estimates) >= frames:
                 break
     if not estimates:
