@@ -64,7 +64,9 @@ def _raw(msg: Any, dtype: np.dtype, channels: int) -> np.ndarray:
         raise DecodeError(msg_)
     rows = data[: h * step].reshape(h, step)[:, : w * channels * item]
     dt = np.dtype(dtype).newbyteorder(">" if getattr(msg, "is_bigendian", 0) else "<")
-    return rows.copy().view(dt).reshape(h, w, channels).astype(np.dtype(dtype).newbyteorder("="))
+    # one copy: contiguous rows in the message's byte order, then native order in place of it
+    pixels = np.ascontiguousarray(rows).view(dt).reshape(h, w, channels)
+    return np.array(pixels, dtype=np.dtype(dtype).newbyteorder("="))
 
 
 def image_to_rgb(msg: Any) -> np.ndarray:

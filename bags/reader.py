@@ -308,21 +308,17 @@ class Recording:
             raise BagError(msg) from err
         available = {c.topic: c.msgtype for c in self._reader.connections}
         required = _REQUIRED if self.require_camera else ()
-        self.topics = resolve_topics(available, self.profile, self.overrides, required)
+        try:
+            self.topics = resolve_topics(available, self.profile, self.overrides, required)
+        except BagError:
+            self.__exit__()
+            raise
         return self
 
     def __exit__(self, *exc: object) -> None:
         if self._reader is not None:
             self._reader.close()
             self._reader = None
-
-    @property
-    def message_counts(self) -> dict[str, int]:
-        """Messages per topic in the recording."""
-        counts: Counter[str] = Counter()
-        for c in self._reader.connections:
-            counts[c.topic] += c.msgcount
-        return dict(counts)
 
     def _messages(self, roles: Sequence[str]) -> Iterator[tuple[str, int, Any]]:
         wanted = {getattr(self.topics, r): r for r in roles if getattr(self.topics, r)}

@@ -41,7 +41,7 @@ class OutputBag:
         target = self.path.resolve()
         for src in inputs:
             src = Path(src).resolve()
-            if target == src or src in target.parents or (src.is_dir() and src == target.parent):
+            if target == src or src in target.parents:
                 msg = f"refusing to write {self.path} into the input recording {src}"
                 raise BagError(msg)
         if self.path.exists() and not force:

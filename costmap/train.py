@@ -228,7 +228,8 @@ def train(
         bar.update(1)
         bar.set_postfix(loss=f"{ema:.4f}", lr=f"{sched.get_last_lr()[0]:.1e}")
         epoch_end = step % cfg.steps_per_epoch == 0
-        if step % cfg.checkpoint_every == 0 or epoch_end or step == cfg.total_steps:
+        stopping = stop_after is not None and step >= stop_after
+        if step % cfg.checkpoint_every == 0 or epoch_end or step == cfg.total_steps or stopping:
             elapsed += time.perf_counter() - t0
             t0 = time.perf_counter()
             metrics = {"loss": float(ema), "step": float(step), "train_s": elapsed}
@@ -242,8 +243,7 @@ def train(
                 )
                 t0 = time.perf_counter()
             save_checkpoint()
-        if stop_after is not None and step >= stop_after:
-            save_checkpoint()
+        if stopping:
             bar.close()
             return metrics
     bar.close()
