@@ -138,13 +138,38 @@ class MessageFactory:
         ]
         return self._t["tf2_msgs/msg/TFMessage"](transforms=stamped)
 
+    def odometry(
+        self,
+        ns: int,
+        frame_id: str,
+        child: str,
+        pose: Transform,
+        linear: np.ndarray,
+        angular: np.ndarray,
+    ) -> Any:
+        """nav_msgs/Odometry: pose in ``frame_id``, twist in ``child``; covariances zero."""
+        t = self._t
+        twist = t["geometry_msgs/msg/Twist"](linear=self._vec3(linear), angular=self._vec3(angular))
+        return t["nav_msgs/msg/Odometry"](
+            header=self.header(ns, frame_id),
+            child_frame_id=child,
+            pose=t["geometry_msgs/msg/PoseWithCovariance"](
+                pose=self.pose(pose), covariance=np.zeros(36)
+            ),
+            twist=t["geometry_msgs/msg/TwistWithCovariance"](twist=twist, covariance=np.zeros(36)),
+        )
+
     def pose_stamped(self, ns: int, frame_id: str, tr: Transform) -> Any:
         return self._t["geometry_msgs/msg/PoseStamped"](
             header=self.header(ns, frame_id), pose=self.pose(tr)
         )
 
     def pose_array(self, ns: int, frame_id: str, xy: np.ndarray) -> Any:
-        poses = [self.pose(Transform(np.eye(3), np.array([x, y, 0.0]))) for x, y in xy]
+        """geometry_msgs/PoseArray from (n, 2) positions (z = 0) or (n, 3)."""
+        pts = np.asarray(xy, dtype=np.float64).reshape(len(xy), -1)
+        if pts.shape[1] == 2:
+            pts = np.column_stack([pts, np.zeros(len(pts))])
+        poses = [self.pose(Transform(np.eye(3), p)) for p in pts]
         return self._t["geometry_msgs/msg/PoseArray"](header=self.header(ns, frame_id), poses=poses)
 
     def occupancy_grid(

@@ -17,12 +17,12 @@ import torch
 from torch.nn import functional as F
 from torch.utils.data import DataLoader, IterableDataset, get_worker_info
 
-from costmap.grid import INPUT_CHANNELS, rasterize
+from costmap.grid import GRID, INPUT_CHANNELS, GridSpec, rasterize
 from costmap.model import save_weights
 from costmap.nets import build, count_parameters
-from costmap.scenes import label, training_scene
+from costmap.scenes import LabelConfig, Scene, label, queue_polyline, training_scene
 
-__all__ = ["TrainConfig", "make_batch", "train"]
+__all__ = ["TrainConfig", "make_batch", "mouth_mask", "train"]
 
 
 @dataclass(frozen=True)
@@ -45,6 +45,9 @@ class TrainConfig:
             cells towards obstacles, so walls come out without gaps.
         goal_weight: extra loss weight within ≈ 1.5 m of the goal, where the U is closed and a
             weak cap lets a planner cut in at the front.
+        mouth_weight: extra loss weight on the free cells of a queue's entrance (within
+            ``mouth_radius`` of the walls' open end), where a false cap makes the goal unreachable.
+        mouth_radius: size of that region [m].
     """
 
     arch: str = "sunet"
@@ -57,8 +60,10 @@ class TrainConfig:
     workers: int = 1
     views: int = 2
     checkpoint_every: int = 250
-    pos_weight: float = 2.0
+    pos_weight: float = 1.5
     goal_weight: float = 2.0
+    mouth_weight: float = 4.0
+    mouth_radius: float = 1.2
 
     @property
     def steps_per_epoch(self) -> int:
@@ -80,21 +85,38 @@ def _dihedral(a: np.ndarray, k: int) -> np.ndarray:
     return np.rot90(a, k % 4, axes=(-2, -1))
 
 
-def make_batch(seed: int, index: int, size: int, views: int) -> tuple[np.ndarray, np.ndarray]:
-    """Inputs (size, 2, n, n) and labels (size, 1, n, n) of batch ``index``."""
+def mouth_mask(scene: Scene, radius: float, spec: GridSpec = GRID) -> np.ndarray:
+    """Boolean (n, n): cells within ``radius`` of the open end of the scene's queue walls."""
+    mask = np.zeros((spec.size, spec.size), dtype=bool)
+    if not scene.queue or scene.goal is None:
+        return mask
+    verts, u = queue_polyline(scene)
+    end = verts[-1] + u * LabelConfig().tail_extension
+    centres = spec.cell_to_world(*np.indices(mask.shape).reshape(2, -1))
+    return (np.linalg.norm(centres - end, axis=1) <= radius).reshape(mask.shape)
+
+
+def make_batch(
+    seed: int, index: int, size: int, views: int, mouth_radius: float = 1.2
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Inputs (size, C, n, n), labels (size, 1, n, n) and queue-entrance masks (size, 1, n, n)
+    of batch ``index``; the masks are 1 on free cells of a queue's entrance."""
     rng = np.random.default_rng([seed, index])
-    xs, ys = [], []
+    xs, ys, ms = [], [], []
     while len(xs) < size:
         scene = training_scene(rng)
         x = rasterize(scene.people, scene.goal)
         y = label(scene)[None]
+        m = (mouth_mask(scene, mouth_radius) & (y[0] < 0.5))[None]
         for k in rng.choice(8, size=views, replace=False):
             xs.append(_dihedral(x, int(k)))
             ys.append(_dihedral(y, int(k)))
+            ms.append(_dihedral(m, int(k)))
     order = rng.permutation(len(xs))[:size]
     return (
         np.ascontiguousarray(np.stack(xs)[order], dtype=np.float32),
         np.ascontiguousarray(np.stack(ys)[order], dtype=np.float32),
+        np.ascontiguousarray(np.stack(ms)[order], dtype=np.float32),
     )
 
 
@@ -104,13 +126,15 @@ class _Batches(IterableDataset):
     def __init__(self, cfg: TrainConfig, start: int, stop: int) -> None:
         self.cfg, self.start, self.stop = cfg, start, stop
 
-    def __iter__(self) -> Iterator[tuple[torch.Tensor, torch.Tensor]]:
+    def __iter__(self) -> Iterator[tuple[torch.Tensor, ...]]:
         info = get_worker_info()
         w, n = (info.id, info.num_workers) if info is not None else (0, 1)
         torch.set_num_threads(1)
         for i in range(self.start + w, self.stop, n):
-            x, y = make_batch(self.cfg.seed, i, self.cfg.batch_size, self.cfg.views)
-            yield torch.from_numpy(x), torch.from_numpy(y)
+            batch = make_batch(
+                self.cfg.seed, i, self.cfg.batch_size, self.cfg.views, self.cfg.mouth_radius
+            )
+            yield tuple(torch.from_numpy(a) for a in batch)
 
 
 def _lr_factor(cfg: TrainConfig) -> Callable[[int], float]:
@@ -212,11 +236,12 @@ def train(
     ema = None
     t0 = time.perf_counter()
     goal_blur = INPUT_CHANNELS - 1  # the wider Gaussian rendering of the goal
-    for x, y in loader:
+    for x, y, mouth in loader:
         weight = (
             1.0
             + (cfg.pos_weight - 1.0) * y
             + cfg.goal_weight * (x[:, goal_blur : goal_blur + 1] > 0.1)
+            + cfg.mouth_weight * mouth
         )
         loss = F.binary_cross_entropy_with_logits(net(x), y, weight=weight)
         opt.zero_grad(set_to_none=True)

@@ -1,1 +1,1 @@
-"""perception: see DESIGN.md (not built yet)."""
+"""perception: people in the RGB-D head camera, placed on the floor (see DESIGN.md)."""

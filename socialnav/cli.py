@@ -93,6 +93,9 @@ def _cmd_train(args: argparse.Namespace) -> int:
         lr=args.lr,
         seed=args.seed,
         workers=args.workers,
+        pos_weight=args.pos_weight,
+        goal_weight=args.goal_weight,
+        mouth_weight=args.mouth_weight,
     )
     out = Path(args.out)
     if out.exists() and not (args.force or args.resume):
@@ -125,6 +128,27 @@ def _cmd_calib(args: argparse.Namespace) -> int:
         tmp.write_text(report.calibration().to_yaml(), encoding="utf-8")
         tmp.replace(out)
         print(f"wrote {out}")
+    return 0
+
+
+def _cmd_sample_bag(args: argparse.Namespace) -> int:
+    from bags.errors import BagError
+    from bags.sample import write_sample
+    from perception.errors import PerceptionError
+    from socialnav.sample import person_sprites
+
+    out = Path(args.out)
+    if args.ros1 and out.suffix != ".bag":
+        raise UserError(f"a ROS 1 recording is one .bag file; got {out}")
+    if out.exists() and not args.force:
+        raise UserError(f"{out} exists; pass --force to replace it")
+    try:
+        sprites = person_sprites()
+        write_sample(out, sprites, ros1=args.ros1, force=args.force, seed=args.seed)
+    except (BagError, PerceptionError, FileNotFoundError) as err:
+        raise UserError(str(err)) from err
+    kind = "ROS 1 bag (tiago-ros1 topics)" if args.ros1 else "ROS 2 bag, mcap (tiago-ros2 topics)"
+    print(f"wrote {out}: {kind}, persons cut out of ultralytics' bus.jpg ({len(sprites)} sprites)")
     return 0
 
 
@@ -172,6 +196,13 @@ def _parser() -> argparse.ArgumentParser:
     k.add_argument("--force", action="store_true", help="overwrite --out")
     k.set_defaults(func=_cmd_calib)
 
+    b = sub.add_parser("sample-bag", help="write the synthetic TIAGo sample recording")
+    b.add_argument("out", help="ROS 2 bag folder to create (with --ros1: a .bag file)")
+    b.add_argument("--ros1", action="store_true", help="a ROS 1 .bag with the tiago-ros1 topics")
+    b.add_argument("--seed", type=int, default=0, help="sensor noise seed (default: 0)")
+    b.add_argument("--force", action="store_true", help="replace OUT")
+    b.set_defaults(func=_cmd_sample_bag)
+
     t = sub.add_parser("train", help="train a network on generated scenes")
     t.add_argument("--out", required=True, help="weights file to write (.safetensors)")
     t.add_argument("--arch", default="sunet", choices=["sunet", "paper"])
@@ -182,6 +213,11 @@ def _parser() -> argparse.ArgumentParser:
     t.add_argument("--seed", type=int, default=0)
     t.add_argument("--workers", type=int, default=1, help="data-generating processes")
     t.add_argument("--threads", type=int, default=2, help="torch threads for training")
+    t.add_argument("--pos-weight", type=float, default=1.5, help="loss weight of obstacle cells")
+    t.add_argument("--goal-weight", type=float, default=2.0, help="extra weight near the goal")
+    t.add_argument(
+        "--mouth-weight", type=float, default=4.0, help="extra weight on queue entrances"
+    )
     t.add_argument("--resume", action="store_true", help="continue from OUT.ckpt")
     t.add_argument("--force", action="store_true", help="overwrite OUT")
     t.set_defaults(func=_cmd_train)

@@ -1,0 +1,13 @@
+"""Exceptions of the perception package."""
+
+from __future__ import annotations
+
+__all__ = ["PerceptionError", "WeightsError"]
+
+
+class PerceptionError(Exception):
+    """Base class of every error raised by ``perception``."""
+
+
+class WeightsError(PerceptionError):
+    """Detector weights are missing, unreadable or not the expected file."""

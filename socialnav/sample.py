@@ -1,0 +1,76 @@
+"""Person sprites for the sample recording, cut out of ultralytics' real photographs.
+
+The persons of ``bus.jpg`` (shipped inside the ultralytics package) are found once with the real
+YOLOv8 detector; each box is segmented with GrabCut (seeded by the box: outside is background, a
+central column is person) and trimmed so the feet lie on the sprite's bottom row.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from bags.sample import Sprite
+from perception.detector import Detector, UltralyticsDetector
+
+__all__ = ["asset_path", "cut_out", "person_sprites"]
+
+
+def asset_path(name: str) -> Path:
+    """A sample image shipped inside the installed ultralytics package."""
+    import importlib.util
+
+    spec = importlib.util.find_spec("ultralytics")
+    if spec is None or not spec.submodule_search_locations:
+        msg = "the sample recording needs ultralytics: pip install ultralytics-opencv-headless"
+        raise FileNotFoundError(msg)
+    path = Path(next(iter(spec.submodule_search_locations))) / "assets" / name
+    if not path.is_file():
+        msg = f"{path} is missing from the ultralytics package"
+        raise FileNotFoundError(msg)
+    return path
+
+
+def cut_out(rgb: np.ndarray, box: np.ndarray, iterations: int = 5) -> Sprite:
+    """The person inside ``box`` (x1, y1, x2, y2) of ``rgb``, segmented with GrabCut."""
+    h, w = rgb.shape[:2]
+    x1, y1, x2, y2 = (int(v) for v in np.rint(box))
+    x1, y1, x2, y2 = max(x1, 0), max(y1, 0), min(x2, w), min(y2, h)
+    mask = np.full((h, w), cv2.GC_BGD, np.uint8)
+    mask[y1:y2, x1:x2] = cv2.GC_PR_FGD
+    bw = x2 - x1
+    mask[y1 + (y2 - y1) // 8 : y2 - (y2 - y1) // 10, x1 + 2 * bw // 5 : x2 - 2 * bw // 5] = (
+        cv2.GC_FGD
+    )
+    bgd, fgd = np.zeros((1, 65)), np.zeros((1, 65))
+    cv2.grabCut(rgb[..., ::-1].copy(), mask, None, bgd, fgd, iterations, cv2.GC_INIT_WITH_MASK)
+    person = (mask == cv2.GC_FGD) | (mask == cv2.GC_PR_FGD)
+    # keep the largest connected blob, fill its holes a little
+    n, lab, stats, _ = cv2.connectedComponentsWithStats(person.astype(np.uint8), connectivity=8)
+    if n > 1:
+        person = lab == 1 + int(np.argmax(stats[1:, cv2.CC_STAT_AREA]))
+    person = (
+        cv2.morphologyEx(person.astype(np.uint8), cv2.MORPH_CLOSE, np.ones((5, 5), np.uint8)) > 0
+    )
+    rows = np.nonzero(person.any(axis=1))[0]
+    cols = np.nonzero(person.any(axis=0))[0]
+    r0, r1, c0, c1 = rows[0], rows[-1] + 1, cols[0], cols[-1] + 1
+    return Sprite(np.ascontiguousarray(rgb[r0:r1, c0:c1]), person[r0:r1, c0:c1].copy())
+
+
+def person_sprites(detector: Detector | None = None, min_score: float = 0.5) -> list[Sprite]:
+    """Full-body persons of ``bus.jpg`` (boxes not touching the left or right border)."""
+    rgb = cv2.cvtColor(cv2.imread(str(asset_path("bus.jpg"))), cv2.COLOR_BGR2RGB)
+    det = (detector or UltralyticsDetector()).detect(rgb)
+    w = rgb.shape[1]
+    sprites = []
+    for box, score in sorted(zip(det.boxes, det.scores), key=lambda bs: float(bs[0][0])):
+        if score < min_score or box[0] < 3 or box[2] > w - 3:
+            continue
+        sprites.append(cut_out(rgb, box))
+    if not sprites:
+        msg = "no full-body person found in bus.jpg; the detector or its weights are wrong"
+        raise RuntimeError(msg)
+    return sprites
