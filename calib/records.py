@@ -1,18 +1,18 @@
-"""Records at the boundaries bags → perception and bags → tracking (see DESIGN.md).
+"""Records at the boundaries bags → perception → tracking (see DESIGN.md).
 
 They live in ``calib`` because every stage may import it and nothing else they share.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from calib.camera import CameraModel
 from calib.errors import CalibError
 
-__all__ = ["RgbdFrame", "Scan"]
+__all__ = ["PersonObservation", "RgbdFrame", "Scan"]
 
 
 @dataclass(frozen=True)
@@ -87,3 +87,36 @@ class Scan:
         """(N,) which rays returned a hit within [range_min, range_max]."""
         r = self.ranges
         return np.isfinite(r) & (r >= self.range_min) & (r <= self.range_max)
+
+
+@dataclass(frozen=True)
+class PersonObservation:
+    """Where one detected person stands, in the world frame.
+
+    Attributes:
+        stamp_ns: stamp of the image they were seen in [ns].
+        xy: (2,) floor position [m] in the world frame.
+        cov: (2, 2) covariance of ``xy`` [m²].
+        score: detector confidence in [0, 1].
+        box_xyxy: (4,) the detection box (x1, y1, x2, y2) [px].
+    """
+
+    stamp_ns: int
+    xy: np.ndarray
+    cov: np.ndarray
+    score: float = 1.0
+    box_xyxy: np.ndarray = field(default_factory=lambda: np.zeros(4))
+
+    def __post_init__(self) -> None:
+        for name, shape in (("xy", (2,)), ("cov", (2, 2)), ("box_xyxy", (4,))):
+            a = np.asarray(getattr(self, name), dtype=np.float64)
+            if a.shape != shape:
+                msg = f"{name}: expected shape {shape}, got {a.shape}"
+                raise CalibError(msg)
+            if not np.all(np.isfinite(a)):
+                msg = f"{name}: not finite: {a.tolist()}"
+                raise CalibError(msg)
+            object.__setattr__(self, name, a)
+        if not np.allclose(self.cov, self.cov.T) or np.any(np.linalg.eigvalsh(self.cov) <= 0):
+            msg = f"cov: not symmetric positive definite: {self.cov.tolist()}"
+            raise CalibError(msg)

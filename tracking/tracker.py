@@ -1,0 +1,264 @@
+"""Multi-person tracking in the world frame with lidar-cleared occlusion memory.
+
+One filterpy ``KalmanFilter`` per track, state (x, y, vx, vy), constant velocity, predicted by the
+real time between stamps. Observations are assigned with the Hungarian method on the squared
+Mahalanobis distance, gated by a chi-square quantile.
+
+Life cycle: a new observation starts a **tentative** track; ``confirm_hits`` hits within the last
+``confirm_window`` frames make it **confirmed**; a tentative track missed ``tentative_misses``
+frames in a row dies. A confirmed track unseen for ``memory_after`` seconds becomes a **memory**:
+it goes back to where it was last seen, with zero velocity, and stays there (its position
+uncertainty grows by ``memory_growth``, so a person who moved a little while hidden is still
+re-associated and keeps their id). Only the lidar removes a memory: when a scan sees its spot
+free (``tracking.clearing``). ``max_memory_age`` (off by default) is the only other way out; the
+camera never deletes a memory.
+"""
+
+from __future__ import annotations
+
+import itertools
+from collections import deque
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+from filterpy.kalman import KalmanFilter
+from scipy.optimize import linear_sum_assignment
+from scipy.stats import chi2
+
+from calib.records import PersonObservation, Scan
+from calib.transform import Transform
+from tracking.clearing import ClearingConfig, view_spots
+
+__all__ = ["CONFIRMED", "MEMORY", "TENTATIVE", "Track", "Tracker", "TrackerConfig", "TrackingError"]
+
+TENTATIVE, CONFIRMED, MEMORY = "tentative", "confirmed", "memory"
+SEC = 1e9
+
+
+class TrackingError(ValueError):
+    """Bad input to the tracker (time going backwards)."""
+
+
+@dataclass(frozen=True)
+class Track:
+    """A tracked person.
+
+    Attributes:
+        id: unique within a tracker, never reused.
+        xy: (2,) position [m], world frame.
+        vxy: (2,) velocity [m/s] (zero for memories).
+        cov: (2, 2) position covariance [m²].
+        state: ``tentative``, ``confirmed`` or ``memory``.
+        last_seen_ns: stamp of the last observation assigned to it [ns].
+    """
+
+    id: int
+    xy: np.ndarray
+    vxy: np.ndarray
+    cov: np.ndarray
+    state: str
+    last_seen_ns: int
+
+
+@dataclass(frozen=True)
+class TrackerConfig:
+    """Tracker parameters.
+
+    Attributes:
+        accel_noise: white-acceleration spectral density of the constant-velocity model
+            [m²/s³]: how quickly a walking person may change velocity.
+        init_speed_sigma: velocity uncertainty of a new track [m/s].
+        gate_probability: chi-square gate (2 degrees of freedom) on the Mahalanobis distance.
+        confirm_hits, confirm_window: hits needed within the last frames to confirm a track.
+        tentative_misses: consecutive misses that kill a tentative track.
+        memory_after: seconds unseen after which a confirmed track becomes a memory [s].
+        memory_growth: growth of a memory's position variance [m²/s], capped at
+            ``memory_max_var`` [m²].
+        max_memory_age: seconds after which a memory is dropped anyway; None keeps it until the
+            lidar clears it.
+        clearing: when the lidar sees a memory's spot free.
+    """
+
+    accel_noise: float = 1.0
+    init_speed_sigma: float = 1.0
+    gate_probability: float = 0.99
+    confirm_hits: int = 3
+    confirm_window: int = 5
+    tentative_misses: int = 2
+    memory_after: float = 0.5
+    memory_growth: float = 0.02
+    memory_max_var: float = 0.25
+    max_memory_age: float | None = None
+    clearing: ClearingConfig = ClearingConfig()
+
+
+@dataclass
+class _Tracked:
+    id: int
+    kf: KalmanFilter
+    state: str
+    last_seen_ns: int
+    hits: deque = field(default_factory=lambda: deque(maxlen=5))
+    misses: int = 0
+    seen_x: np.ndarray | None = None  # the state after the last update
+    seen_cov: np.ndarray | None = None
+
+
+class Tracker:
+    """Turns observations and scans into tracks; call ``update`` once per frame, in time order."""
+
+    def __init__(self, cfg: TrackerConfig = TrackerConfig()) -> None:
+        self.cfg = cfg
+        self._gate = float(chi2.ppf(cfg.gate_probability, df=2))
+        self._ids = itertools.count(1)
+        self._tracks: list[_Tracked] = []
+        self._stamp_ns: int | None = None
+        self.cleared: list[tuple[int, int]] = []  # (id, stamp_ns) of memories the lidar removed
+
+    @property
+    def stamp_ns(self) -> int | None:
+        return self._stamp_ns
+
+    def _new(self, obs: PersonObservation) -> _Tracked:
+        kf = KalmanFilter(dim_x=4, dim_z=2)
+        kf.x = np.array([obs.xy[0], obs.xy[1], 0.0, 0.0])
+        kf.P = np.zeros((4, 4))
+        kf.P[:2, :2] = obs.cov
+        kf.P[2:, 2:] = np.eye(2) * self.cfg.init_speed_sigma**2
+        kf.H = np.array([[1.0, 0, 0, 0], [0, 1.0, 0, 0]])
+        t = _Tracked(next(self._ids), kf, TENTATIVE, obs.stamp_ns)
+        t.hits = deque([True], maxlen=self.cfg.confirm_window)
+        t.seen_x, t.seen_cov = kf.x.copy(), kf.P.copy()
+        return t
+
+    def _predict(self, t: _Tracked, dt: float) -> None:
+        if dt <= 0:
+            return
+        if t.state == MEMORY:
+            growth = self.cfg.memory_growth * dt
+            P = t.kf.P
+            for i in (0, 1):
+                P[i, i] = min(P[i, i] + growth, max(P[i, i], self.cfg.memory_max_var))
+            return
+        F = np.eye(4)
+        F[0, 2] = F[1, 3] = dt
+        q = self.cfg.accel_noise
+        Q1 = np.array([[dt**3 / 3, dt**2 / 2], [dt**2 / 2, dt]]) * q
+        Q = np.zeros((4, 4))
+        Q[np.ix_([0, 2], [0, 2])] = Q1
+        Q[np.ix_([1, 3], [1, 3])] = Q1
+        t.kf.predict(F=F, Q=Q)
+
+    def _cost(self, obs: Sequence[PersonObservation]) -> np.ndarray:
+        cost = np.full((len(self._tracks), len(obs)), np.inf)
+        for i, t in enumerate(self._tracks):
+            x, P = t.kf.x[:2], t.kf.P[:2, :2]
+            for j, o in enumerate(obs):
+                S = P + o.cov
+                d = o.xy - x
+                cost[i, j] = float(d @ np.linalg.solve(S, d))
+        return cost
+
+    def update(
+        self,
+        stamp_ns: int,
+        observations: Sequence[PersonObservation] = (),
+        scan: Scan | None = None,
+        world_from_laser: Transform | None = None,
+    ) -> list[Track]:
+        """Advance to ``stamp_ns``, assign ``observations``, clear memories the scan sees free.
+
+        Args:
+            stamp_ns: the frame's stamp [ns]; must not go backwards.
+            observations: people seen in this frame (world frame).
+            scan: the scan nearest in time, or None.
+            world_from_laser: pose of the scanner at the scan's stamp (needed with ``scan``).
+
+        Returns:
+            Every live track after the update (tentative ones included).
+
+        Raises:
+            TrackingError: ``stamp_ns`` is earlier than the previous one.
+        """
+        if self._stamp_ns is not None and stamp_ns < self._stamp_ns:
+            msg = f"time went backwards: {stamp_ns} after {self._stamp_ns} ns"
+            raise TrackingError(msg)
+        dt = 0.0 if self._stamp_ns is None else (stamp_ns - self._stamp_ns) / SEC
+        self._stamp_ns = stamp_ns
+        for t in self._tracks:
+            self._predict(t, dt)
+        obs = list(observations)
+        assigned: dict[int, int] = {}
+        if self._tracks and obs:
+            cost = self._cost(obs)
+            big = self._gate * 1e3 + 1.0
+            rows, cols = linear_sum_assignment(np.where(cost <= self._gate, cost, big))
+            assigned = {int(r): int(c) for r, c in zip(rows, cols) if cost[r, c] <= self._gate}
+        for i, t in enumerate(self._tracks):
+            j = assigned.get(i)
+            if j is None:
+                t.hits.append(False)
+                t.misses += 1
+                continue
+            o = obs[j]
+            if t.state == MEMORY:  # seen again: back to life from where it was remembered
+                t.state = CONFIRMED
+            t.kf.update(o.xy, R=o.cov)
+            t.hits.append(True)
+            t.misses = 0
+            t.last_seen_ns = stamp_ns
+            t.seen_x, t.seen_cov = t.kf.x.copy(), t.kf.P.copy()
+        taken = set(assigned.values())
+        self._tracks += [self._new(o) for j, o in enumerate(obs) if j not in taken]
+        self._life_cycle(stamp_ns)
+        if scan is not None and world_from_laser is not None:
+            self._clear(scan, world_from_laser)
+        return self.tracks()
+
+    def _life_cycle(self, stamp_ns: int) -> None:
+        cfg = self.cfg
+        keep = []
+        for t in self._tracks:
+            if t.state == TENTATIVE:
+                if sum(t.hits) >= cfg.confirm_hits:
+                    t.state = CONFIRMED
+                elif t.misses >= cfg.tentative_misses:
+                    continue
+            if t.state == CONFIRMED and (stamp_ns - t.last_seen_ns) / SEC >= cfg.memory_after:
+                t.state = MEMORY
+                t.kf.x = t.seen_x.copy()
+                t.kf.x[2:] = 0.0
+                t.kf.P = t.seen_cov.copy()
+            if (
+                t.state == MEMORY
+                and cfg.max_memory_age is not None
+                and (stamp_ns - t.last_seen_ns) / SEC > cfg.max_memory_age
+            ):
+                continue
+            keep.append(t)
+        self._tracks = keep
+
+    def _clear(self, scan: Scan, world_from_laser: Transform) -> None:
+        memories = [t for t in self._tracks if t.state == MEMORY]
+        if not memories:
+            return
+        spots = np.array([t.kf.x[:2] for t in memories])
+        view = view_spots(scan, world_from_laser, spots, self.cfg.clearing)
+        gone = {t.id for t, free in zip(memories, view.free) if free}
+        self.cleared += [(i, scan.stamp_ns) for i in sorted(gone)]
+        self._tracks = [t for t in self._tracks if t.id not in gone]
+
+    def tracks(self) -> list[Track]:
+        """Live tracks, in order of creation."""
+        return [
+            Track(
+                t.id,
+                t.kf.x[:2].copy(),
+                t.kf.x[2:].copy(),
+                t.kf.P[:2, :2].copy(),
+                t.state,
+                t.last_seen_ns,
+            )
+            for t in self._tracks
+        ]
