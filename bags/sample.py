@@ -32,7 +32,7 @@ import numpy as np
 from bags.errors import BagError
 from bags.messages import MessageFactory
 from bags.reader import PROFILES, typestore_for
-from calib.camera import CameraModel
+from calib.camera import CameraModel, depth_sigma
 from calib.records import Scan
 from calib.transform import Transform, rpy_to_matrix
 
@@ -41,7 +41,6 @@ __all__ = [
     "LEG_RADIUS",
     "SampleWorld",
     "Sprite",
-    "depth_sigma",
     "read_ground_truth",
     "write_sample",
 ]
@@ -468,11 +467,6 @@ def _background(o: np.ndarray, d: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 def _noisy_rgb(rgb: np.ndarray, rng: np.random.Generator) -> np.ndarray:
     noise = rng.standard_normal(size=rgb.shape, dtype=np.float32) * 2.5
     return np.clip(rgb + noise, 0, 255).astype(np.uint8)
-
-
-def depth_sigma(z: np.ndarray) -> np.ndarray:
-    """Axial noise of a structured-light sensor [m]: 1.2 mm + 1.9 mm·(z − 0.4)² (Nguyen 2012)."""
-    return 0.0012 + 0.0019 * (np.asarray(z) - 0.4) ** 2
 
 
 def _noisy_depth(z: np.ndarray, rng: np.random.Generator) -> np.ndarray:

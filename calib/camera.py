@@ -9,7 +9,7 @@ import numpy as np
 
 from calib.errors import CalibError
 
-__all__ = ["DISTORTION_MODELS", "CameraModel"]
+__all__ = ["DISTORTION_MODELS", "CameraModel", "depth_sigma"]
 
 #: ROS distortion model names → number of coefficients OpenCV reads.
 DISTORTION_MODELS = {"plumb_bob": 5, "rational_polynomial": 8, "none": 0}
@@ -101,3 +101,9 @@ class CameraModel:
         xy = self.undistort_points(pixels)
         z = np.asarray(depth, dtype=np.float64).reshape(-1, 1)
         return np.hstack([xy * z, z])
+
+
+def depth_sigma(z: np.ndarray | float) -> np.ndarray:
+    """Axial noise of a structured-light depth sensor (Kinect, Xtion) at depth z [m]:
+    1.2 mm + 1.9 mm·(z − 0.4 m)² (Nguyen, Izadi, Lovell 2012)."""
+    return 0.0012 + 0.0019 * (np.asarray(z, dtype=np.float64) - 0.4) ** 2

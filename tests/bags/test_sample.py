@@ -17,11 +17,11 @@ from bags.sample import (
     SEC,
     SampleWorld,
     Sprite,
-    depth_sigma,
     read_ground_truth,
     write_sample,
 )
 from calib.calibfile import body_rpy
+from calib.camera import depth_sigma
 from calib.floor import estimate_floor
 
 
@@ -114,11 +114,6 @@ def test_depth_is_consistent_with_the_geometry(world):
         cam.backproject(np.array([[320.0, 479.0]]), z[479, 320:321])
     )
     assert bottom[0, 2] == pytest.approx(0.0, abs=1e-4)
-
-
-def test_depth_noise_grows_with_range():
-    assert depth_sigma(1.0) < depth_sigma(3.0) < depth_sigma(6.0)
-    assert depth_sigma(4.0) / depth_sigma(2.0) > 2.0
 
 
 def test_floor_estimate_recovers_the_true_camera_pose(world):

@@ -1,0 +1,151 @@
+"""From a person's box and the depth image to where they stand on the floor, with a covariance.
+
+1. **Depth**: the valid depth pixels of a central (torso) region of the box; the person is the
+   nearest sizeable cluster of depths (what is behind them is farther), so the depth is the
+   median of the pixels within a band around a low percentile — not the median of the box,
+   which lands on the wall when the box is mostly background.
+2. **Back-projection** of the region's centre pixel at that depth through the camera model
+   (distortion included), then into the world frame with the camera pose **at the image's
+   stamp** (the caller looks it up).
+3. **Floor**: the point is dropped vertically onto the floor and pushed back by ``body_radius``
+   along the viewing direction, since the depth sees the front of the body, not its centre.
+4. **Covariance**: the pixel and depth uncertainties (depth noise grows with range²) propagated
+   through steps 2–3 with a numerical Jacobian, plus the body's own extent.
+"""
+
+from __future__ import annotations
+
+from collections import Counter
+from dataclasses import dataclass
+
+import numpy as np
+
+from calib.camera import CameraModel, depth_sigma
+from calib.records import PersonObservation
+from calib.transform import Transform
+
+__all__ = ["LocalizeConfig", "box_depth", "localize"]
+
+TOO_FEW_DEPTH = "too few valid depth pixels in the box"
+OUT_OF_RANGE = "depth outside the sensor's range"
+
+
+@dataclass(frozen=True)
+class LocalizeConfig:
+    """Localisation parameters.
+
+    Attributes:
+        region_x: horizontal span of the central region, as fractions of the box width.
+        region_y: vertical span (fractions of the box height from its top): the torso.
+        min_valid: fewest valid depth pixels in the region.
+        band: depths within [p − band[0], p + band[1]] of the ``percentile`` p form the person.
+        percentile: which low percentile anchors the foreground cluster.
+        min_depth, max_depth: the sensor's usable range [m].
+        body_radius: from the front of the body to its centre [m].
+        pixel_sigma: uncertainty of the region's centre [px], plus ``box_sigma`` × box width.
+        box_sigma: see ``pixel_sigma``.
+        body_sigma: the body's own extent in the floor position [m].
+    """
+
+    region_x: tuple[float, float] = (0.3, 0.7)
+    region_y: tuple[float, float] = (0.15, 0.55)
+    min_valid: int = 20
+    band: tuple[float, float] = (0.25, 0.35)
+    percentile: float = 20.0
+    min_depth: float = 0.4
+    max_depth: float = 8.0
+    body_radius: float = 0.15
+    pixel_sigma: float = 2.0
+    box_sigma: float = 0.05
+    body_sigma: float = 0.05
+
+
+def _region(box: np.ndarray, shape: tuple[int, int], cfg: LocalizeConfig) -> tuple[int, ...]:
+    h, w = shape
+    x1, y1, x2, y2 = (float(v) for v in box)
+    bw, bh = x2 - x1, y2 - y1
+    c0 = int(np.clip(np.floor(x1 + cfg.region_x[0] * bw), 0, w))
+    c1 = int(np.clip(np.ceil(x1 + cfg.region_x[1] * bw), 0, w))
+    r0 = int(np.clip(np.floor(y1 + cfg.region_y[0] * bh), 0, h))
+    r1 = int(np.clip(np.ceil(y1 + cfg.region_y[1] * bh), 0, h))
+    return r0, r1, c0, c1
+
+
+def box_depth(
+    depth: np.ndarray, box: np.ndarray, cfg: LocalizeConfig = LocalizeConfig()
+) -> tuple[float, tuple[float, float]] | None:
+    """The person's depth [m] and the pixel (u, v) it belongs to (the box's centre column, the
+    torso region's centre row), or None with too few valid pixels.
+
+    ``depth`` is (H, W) float [m] with NaN (or 0) where invalid; the box may reach past the
+    image border (it is clipped).
+    """
+    r0, r1, c0, c1 = _region(box, depth.shape, cfg)
+    patch = np.asarray(depth[r0:r1, c0:c1], dtype=np.float64)
+    valid = np.isfinite(patch) & (patch > 0)
+    if np.count_nonzero(valid) < cfg.min_valid:
+        return None
+    d = patch[valid]
+    p = np.percentile(d, cfg.percentile)
+    fg = (d >= p - cfg.band[0]) & (d <= p + cfg.band[1])
+    if np.count_nonzero(fg) < cfg.min_valid:
+        return None
+    x1, y1, x2, y2 = (float(b) for b in box)
+    u = 0.5 * (x1 + x2)  # the box is centred on the person; the region is its torso
+    v = y1 + 0.5 * (cfg.region_y[0] + cfg.region_y[1]) * (y2 - y1)
+    return float(np.median(d[fg])), (u, v)
+
+
+def _floor_xy(
+    cam: CameraModel, world_from_optical: Transform, uvz: np.ndarray, body_radius: float
+) -> np.ndarray:
+    """(n, 3) pixels + depth → (n, 2) floor positions of the body centre in the world frame."""
+    pts = cam.backproject(uvz[:, :2], uvz[:, 2])
+    world = world_from_optical.apply(pts)
+    centre = world_from_optical.translation
+    horiz = world[:, :2] - centre[:2]
+    norm = np.linalg.norm(horiz, axis=1, keepdims=True)
+    return world[:, :2] + body_radius * horiz / np.maximum(norm, 1e-9)
+
+
+def localize(
+    stamp_ns: int,
+    depth: np.ndarray,
+    camera: CameraModel,
+    world_from_optical: Transform,
+    boxes: np.ndarray,
+    scores: np.ndarray,
+    cfg: LocalizeConfig = LocalizeConfig(),
+) -> tuple[list[PersonObservation], Counter[str]]:
+    """Observations for the boxes that have usable depth, and the reasons the others were not.
+
+    Args:
+        stamp_ns: the image's stamp.
+        depth: (H, W) [m], NaN where invalid, registered to the colour image.
+        camera: the colour camera.
+        world_from_optical: camera pose at ``stamp_ns``.
+        boxes: (n, 4) person boxes (x1, y1, x2, y2) [px]; scores (n,).
+    """
+    out: list[PersonObservation] = []
+    rejected: Counter[str] = Counter()
+    for box, score in zip(np.asarray(boxes).reshape(-1, 4), np.asarray(scores).reshape(-1)):
+        found = box_depth(depth, box, cfg)
+        if found is None:
+            rejected[TOO_FEW_DEPTH] += 1
+            continue
+        z, (u, v) = found
+        if not cfg.min_depth <= z <= cfg.max_depth:
+            rejected[OUT_OF_RANGE] += 1
+            continue
+        uvz = np.array([u, v, z])
+        xy = _floor_xy(camera, world_from_optical, uvz[None], cfg.body_radius)[0]
+        # numerical Jacobian of the floor position w.r.t. (u, v, z)
+        steps = np.array([1.0, 1.0, 0.01])
+        probes = np.vstack([uvz + np.diag(steps), uvz - np.diag(steps)])
+        moved = _floor_xy(camera, world_from_optical, probes, cfg.body_radius)
+        J = ((moved[:3] - moved[3:]) / (2 * steps[:, None])).T
+        s_px = cfg.pixel_sigma + cfg.box_sigma * float(box[2] - box[0])
+        S = np.diag([s_px**2, s_px**2, float(depth_sigma(z)) ** 2])
+        cov = J @ S @ J.T + np.eye(2) * cfg.body_sigma**2
+        out.append(PersonObservation(stamp_ns, xy, cov, float(score), np.asarray(box, float)))
+    return out, rejected
