@@ -8,8 +8,10 @@ STAMP := $(VENV)/.installed
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PY) -m venv $(VENV)
-	# the CPU build of torch lies in this machine's wheel store; elsewhere pip takes it from PyPI
-	$(BIN)/pip install --quiet 'torch==2.13.0' || $(BIN)/pip install --quiet 'torch>=2.4'
+	# torch + torchvision (needed by ultralytics) lie in this machine's wheel store; elsewhere
+	# pip takes them from PyPI
+	$(BIN)/pip install --quiet 'torch==2.14.1' 'torchvision==0.29.1' \
+		|| $(BIN)/pip install --quiet 'torch>=2.4' 'torchvision>=0.19'
 	$(BIN)/pip install --quiet -e '.[dev]'
 	touch $(STAMP)
 

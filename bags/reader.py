@@ -231,11 +231,14 @@ class SyncConfig:
             at 30 Hz); raise it for sensors whose images are not hardware-synchronised.
         scan_tolerance_ns: largest stamp difference between a frame and its scan.
         max_pending: messages buffered per stream before the oldest is given up.
+        lookahead_ns: a frame is handed out once the recording has been read this far past its
+            stamp, so that TF (interpolated at the image's stamp) and the nearest scan are there.
     """
 
     pair_tolerance_ns: int = 16_666_667
     scan_tolerance_ns: int = 100_000_000
     max_pending: int = 30
+    lookahead_ns: int = 150_000_000
 
 
 @dataclass(frozen=True)
@@ -370,13 +373,16 @@ class Recording:
         goal: Goal | None = None
         last_stamp = -1
         newest_depth = -(2**62)
+        clock = -(2**62)  # log time of the newest message read
         tol = self.sync.pair_tolerance_ns
+        ahead = max(tol, self.sync.lookahead_ns)
 
         def ready(final: bool) -> Iterator[SensorFrame]:
             nonlocal last_stamp
             while rgb_q:
                 s, rgb_msg = rgb_q[0]
-                if not final and newest_depth < s + tol and len(rgb_q) <= self.sync.max_pending:
+                waiting = newest_depth < s + tol or clock < s + ahead
+                if not final and waiting and len(rgb_q) <= self.sync.max_pending:
                     return
                 rgb_q.popleft()
                 while depth_q and depth_q[0][0] < s - tol:
@@ -401,7 +407,8 @@ class Recording:
                 yield SensorFrame(frame, scan, goal)
 
         roles = ("rgb", "depth", "camera_info", "scan", "tf", "tf_static", "goal")
-        for role, _, msg in self._messages(roles):
+        for role, t, msg in self._messages(roles):
+            clock = max(clock, t)
             try:
                 if role in ("tf", "tf_static"):
                     self._feed_tf(role, msg)

@@ -32,6 +32,7 @@ import numpy as np
 from bags.errors import BagError
 from bags.messages import MessageFactory
 from bags.reader import PROFILES, typestore_for
+from bags.writer import publish, staging_dir
 from calib.camera import CameraModel, depth_sigma
 from calib.records import Scan
 from calib.transform import Transform, rpy_to_matrix
@@ -39,12 +40,14 @@ from calib.transform import Transform, rpy_to_matrix
 __all__ = [
     "GROUND_TRUTH_TOPIC",
     "LEG_RADIUS",
+    "SAMPLE_VERSION",
     "SampleWorld",
     "Sprite",
     "read_ground_truth",
     "write_sample",
 ]
 
+SAMPLE_VERSION = 1  # bump when the recording changes (the demo's cache is keyed by it)
 GROUND_TRUTH_TOPIC = "/ground_truth/people"
 LEG_RADIUS = 0.15  # legs at scan height, one cylinder per person [m]
 BODY_DEPTH = 0.15  # the front of the body is this much nearer than its centre [m]
@@ -304,6 +307,7 @@ class SampleWorld:
         R, o = pose.rotation, pose.translation
         d = self._rays @ R.T  # world direction per pixel, scaled so that s = optical z
         z, rgb = _background(o, d)
+        z_room = z.copy()
         people = self.people_xy(ns)
         n = len(people)
         owner = np.full(len(d), -1, dtype=np.int32)
@@ -313,7 +317,7 @@ class SampleWorld:
             if hit is None:
                 continue
             idx, depth, colour = hit
-            alone[k] = int(np.count_nonzero(depth < z[idx]))
+            alone[k] = int(np.count_nonzero(depth < z_room[idx]))
             nearer = depth < z[idx]
             idx, depth, colour = idx[nearer], depth[nearer], colour[nearer]
             z[idx] = depth
@@ -395,6 +399,25 @@ class SampleWorld:
         """Per person: visible pixels, and pixels it would cover with no other person there."""
         _, _, visible, alone = self.render(ns)
         return visible, alone
+
+    def fully_in_view(self, ns: int, min_visible: float = 0.9) -> np.ndarray:
+        """Per person: feet and head inside the image and ≥ ``min_visible`` of the silhouette
+        unoccluded by other people."""
+        visible, alone = self.visibility(ns)
+        inside = self._head_and_feet_inside(ns)
+        return inside & (alone > 0) & (visible >= min_visible * np.maximum(alone, 1))
+
+    def _head_and_feet_inside(self, ns: int) -> np.ndarray:
+        pose = self.camera_pose(ns).inverse()
+        cam = self.camera
+        out = np.zeros(len(self.people), dtype=bool)
+        for k, (xy, h) in enumerate(zip(self.people_xy(ns), self.heights())):
+            local = pose.apply(np.array([[xy[0], xy[1], 0.0], [xy[0], xy[1], h]]))
+            if np.any(local[:, 2] < 0.3):
+                continue
+            uv = cam.project(local)
+            out[k] = bool(np.all((uv >= 0) & (uv < [cam.width, cam.height])))
+        return out
 
     # --- lidar ------------------------------------------------------------------------------
 
@@ -550,12 +573,10 @@ def write_sample(
     store = typestore_for(ros1)
     f = MessageFactory(store, ros1)
     profile = PROFILES["tiago-ros1" if ros1 else "tiago-ros2"]
-    tmp = out.with_name(f".{out.name}.partial")
-    if tmp.is_dir():
-        shutil.rmtree(tmp)
-    elif tmp.exists():
-        tmp.unlink()
-    out.parent.mkdir(parents=True, exist_ok=True)
+    stage = staging_dir(out)
+    shutil.rmtree(stage, ignore_errors=True)
+    stage.mkdir(parents=True)
+    tmp = stage / out.name
     if ros1:
         from rosbags.rosbag1 import Writer
 
@@ -609,18 +630,11 @@ def write_sample(
                     put(GROUND_TRUTH_TOPIC, ns, f.pose_array(ns, "odom", poses))
                     bar.update(1)
     except BaseException:
-        if tmp.is_dir():
-            shutil.rmtree(tmp, ignore_errors=True)
-        elif tmp.exists():
-            tmp.unlink()
+        shutil.rmtree(stage, ignore_errors=True)
         raise
     finally:
         bar.close()
-    if out.is_dir():
-        shutil.rmtree(out)
-    elif out.exists():
-        out.unlink()
-    tmp.rename(out)
+    publish(stage, out)
     return out
 
 

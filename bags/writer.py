@@ -17,10 +17,29 @@ from bags.errors import BagError
 from bags.messages import MessageFactory
 from bags.reader import typestore_for
 
-__all__ = ["COSTMAP_TOPIC", "PEOPLE_TOPIC", "OutputBag"]
+__all__ = ["COSTMAP_TOPIC", "PEOPLE_TOPIC", "OutputBag", "publish", "staging_dir"]
 
 COSTMAP_TOPIC = "/social_costmap"
 PEOPLE_TOPIC = "/social_costmap/people"
+
+
+def staging_dir(path: Path) -> Path:
+    """A hidden folder beside ``path`` where it is written before it is complete.
+
+    The recording is written as ``staging_dir(path) / path.name``, so the files inside a ROS 2
+    bag folder already carry their final names.
+    """
+    return path.with_name(f".{path.name}.partial")
+
+
+def publish(stage: Path, path: Path) -> None:
+    """Move the finished ``stage / path.name`` to ``path`` (replacing it), drop ``stage``."""
+    if path.is_dir():
+        shutil.rmtree(path)
+    elif path.exists():
+        path.unlink()
+    (stage / path.name).rename(path)
+    shutil.rmtree(stage, ignore_errors=True)
 
 
 class OutputBag:
@@ -47,7 +66,8 @@ class OutputBag:
         if self.path.exists() and not force:
             msg = f"{self.path} exists; pass --force to replace it"
             raise BagError(msg)
-        self.tmp = self.path.with_name(f".{self.path.name}.partial")
+        self.stage = staging_dir(self.path)
+        self.tmp = self.stage / self.path.name
         self._writer: Any = None
         self._conns: dict[str, Any] = {}
         self._factory = MessageFactory(typestore_for(ros1=False), ros1=False)
@@ -56,9 +76,8 @@ class OutputBag:
     def __enter__(self) -> OutputBag:
         from rosbags.rosbag2 import StoragePlugin, Writer
 
-        if self.tmp.exists():
-            shutil.rmtree(self.tmp)
-        self.path.parent.mkdir(parents=True, exist_ok=True)
+        shutil.rmtree(self.stage, ignore_errors=True)
+        self.stage.mkdir(parents=True)
         self._writer = Writer(self.tmp, version=9, storage_plugin=StoragePlugin.MCAP)
         self._writer.open()
         return self
@@ -86,8 +105,6 @@ class OutputBag:
     def __exit__(self, exc_type: object, *exc: object) -> None:
         self._writer.close()
         if exc_type is not None:
-            shutil.rmtree(self.tmp, ignore_errors=True)
+            shutil.rmtree(self.stage, ignore_errors=True)
             return
-        if self.path.exists():
-            shutil.rmtree(self.path)
-        self.tmp.rename(self.path)
+        publish(self.stage, self.path)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import math
 import shlex
 import sys
 import time
@@ -131,6 +132,66 @@ def _cmd_calib(args: argparse.Namespace) -> int:
     return 0
 
 
+def _parse_goal(text: str | None) -> tuple[float, float] | None:
+    if text is None:
+        return None
+    try:
+        x, y = (float(v) for v in text.split(","))
+    except ValueError:
+        raise UserError(f"--goal must be X,Y in metres, got {text!r}") from None
+    if not all(map(math.isfinite, (x, y))):
+        raise UserError(f"--goal must be finite, got {text!r}")
+    return (x, y)
+
+
+def _parse_topics(items: list[str]) -> dict[str, str]:
+    from bags.reader import TopicMap
+
+    roles = set(TopicMap.__dataclass_fields__)
+    out = {}
+    for item in items:
+        role, _, topic = item.partition("=")
+        if role not in roles or not topic:
+            raise UserError(
+                f"--topic must be ROLE=/topic with ROLE in {sorted(roles)}, got {item!r}"
+            )
+        out[role] = topic
+    return out
+
+
+def _cmd_replay(args: argparse.Namespace) -> int:
+    from socialnav.replay import ReplayJob, run_replays
+
+    bags = [Path(b) for b in args.bag]
+    for b in bags:
+        if not b.exists():
+            raise UserError(f"recording not found: {b}")
+        if not (b.is_file() or (b / "metadata.yaml").is_file()):
+            raise UserError(f"{b} is neither a ROS 1 .bag file nor a ROS 2 bag folder")
+    if args.calib not in (None, "auto") and not Path(args.calib).is_file():
+        raise UserError(f"calibration file not found: {args.calib}")
+    job = ReplayJob(
+        out=Path(args.out),
+        profile=args.profile,
+        topics=_parse_topics(args.topic),
+        calib=args.calib,
+        goal_xy=_parse_goal(args.goal),
+        world_frame=args.world_frame,
+        every=args.every,
+        rerun=Path(args.rerun) if args.rerun else None,
+        force=args.force,
+        backend=args.detector,
+        imgsz=args.imgsz,
+        conf=args.conf,
+        model=args.model,
+    )
+    try:
+        summaries = run_replays(bags, job, jobs=args.jobs)
+    except ValueError as err:
+        raise UserError(str(err)) from err
+    return 0 if all("error" not in s for s in summaries) else 2
+
+
 def _cmd_sample_bag(args: argparse.Namespace) -> int:
     from bags.errors import BagError
     from bags.sample import write_sample
@@ -196,6 +257,31 @@ def _parser() -> argparse.ArgumentParser:
     k.add_argument("--force", action="store_true", help="overwrite --out")
     k.set_defaults(func=_cmd_calib)
 
+    r = sub.add_parser("replay", help="replay recordings: people, tracks and social cost maps")
+    r.add_argument("bag", nargs="+", help="recordings: ROS 1 .bag files or ROS 2 bag folders")
+    r.add_argument("--out", required=True, help="output folder (DIR/<name>/ with several bags)")
+    r.add_argument("--profile", default="auto", choices=["auto", "tiago-ros1", "tiago-ros2"])
+    r.add_argument(
+        "--topic", action="append", default=[], metavar="ROLE=TOPIC", help="override a topic"
+    )
+    r.add_argument("--calib", help="calibration YAML, or 'auto' (floor estimate); default: TF")
+    r.add_argument("--goal", help="goal X,Y in the world frame (default: the goal topic)")
+    r.add_argument("--world-frame", default="odom", help="fixed frame (default: odom)")
+    r.add_argument("--rerun", help="write a rerun recording (.rrd) per bag")
+    r.add_argument("--every", type=int, default=1, help="run the network every N frames")
+    r.add_argument("--jobs", type=int, default=1, help="recordings replayed in parallel")
+    r.add_argument(
+        "--detector",
+        default="auto",
+        choices=["auto", "pytorch", "openvino", "onnx"],
+        help="detector backend (default: the fastest installed)",
+    )
+    r.add_argument("--imgsz", type=int, default=640, help="detector image size (default: 640)")
+    r.add_argument("--conf", type=float, default=0.4, help="detector confidence (default: 0.4)")
+    r.add_argument("--model", help="social cost model weights (default: the shipped model)")
+    r.add_argument("--force", action="store_true", help="replace existing outputs")
+    r.set_defaults(func=_cmd_replay)
+
     b = sub.add_parser("sample-bag", help="write the synthetic TIAGo sample recording")
     b.add_argument("out", help="ROS 2 bag folder to create (with --ros1: a .bag file)")
     b.add_argument("--ros1", action="store_true", help="a ROS 1 .bag with the tiago-ros1 topics")
@@ -227,7 +313,18 @@ def _parser() -> argparse.ArgumentParser:
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point; returns the exit status (2 for bad input, with one line on stderr)."""
     args = _parser().parse_args(argv)
-    for name in ("n", "samples", "epochs", "batch_size", "workers", "threads", "frames"):
+    for name in (
+        "n",
+        "samples",
+        "epochs",
+        "batch_size",
+        "workers",
+        "threads",
+        "frames",
+        "every",
+        "jobs",
+        "imgsz",
+    ):
         value = getattr(args, name, None)
         if value is not None and value < (0 if name == "workers" else 1):
             print(f"socialnav: error: --{name.replace('_', '-')} must be positive", file=sys.stderr)

@@ -1,4 +1,12 @@
-"""``socialnav demo``: the model on hand-placed scenes, drawn like the paper's Fig. 3 and 4."""
+"""``socialnav demo``: the main job on the bundled sample recording, plus hand-placed scenes.
+
+1. The synthetic TIAGo sample recording is made once (``socialnav sample-bag``) into the cache.
+2. It is replayed (perception → tracking → social cost map) into ``OUT/replay/`` with a rerun
+   recording ``OUT/sample.rrd``.
+3. ``OUT/replay.png`` shows one moment of the replay from above, like the paper's Fig. 3: the
+   social cost map, the tracked people (memories too), the goal and the paths planned with and
+   without the social map; ``OUT/scenes/*.png`` shows the model on hand-placed scenes.
+"""
 
 from __future__ import annotations
 
@@ -67,12 +75,85 @@ def _scenes() -> dict[str, tuple[str, Scene]]:
 DEMO_SCENES = _scenes()
 
 
+def sample_recording() -> Path:
+    """The cached sample recording (ROS 2), made on first use."""
+    from bags.sample import SAMPLE_VERSION, write_sample
+    from perception.backends import cache_dir
+    from socialnav.sample import person_sprites
+
+    path = cache_dir() / "sample" / f"tiago_sample_v{SAMPLE_VERSION}"
+    if not path.exists():
+        print(f"making the sample recording (once) into {path} …")
+        write_sample(path, person_sprites())
+    return path
+
+
 def run_demo(out_dir: Path) -> list[Path]:
-    """Write one PNG per demo scene into ``out_dir`` and print what each shows."""
+    """Replay the sample recording and draw it; draw the hand-placed scenes. Prints where."""
+    from socialnav.pipeline import FrameResult, replay_recording
+    from socialnav.replay import format_summary, make_detector
+    from socialnav.viz import RerunSink
+
+    out_dir.mkdir(parents=True, exist_ok=True)
     model = load_model()
+    print(f"model: {model.arch} ({model.meta.get('command', 'unknown command')})")
+    bag = sample_recording()
+    rrd = out_dir / "sample.rrd"
+    rerun = RerunSink(rrd, bag.name)
+    picked: list[FrameResult] = []
+    moment = None
+
+    def sink(r: FrameResult) -> None:
+        nonlocal moment
+        rerun(r)
+        if moment is None:
+            moment = r.frame.rgbd.stamp_ns + FIGURE_AT_NS
+        if r.costmap is not None and r.frame.rgbd.stamp_ns >= moment and not picked:
+            picked.append(r)
+
+    try:
+        summary = replay_recording(
+            [bag], out_dir / "replay", make_detector(), model, force=True, sink=sink
+        )
+    finally:
+        rerun.close()
+    summary["output"] = str(out_dir / "replay")
+    summary["rerun"] = str(rrd)
+    print(format_summary(summary))
+    seconds = FIGURE_AT_NS / 1e9
+    written = [_draw_moment(out_dir / "replay.png", picked[0], seconds)] if picked else []
+    for png in written:
+        print(f"{png}: the replay seen from above (tracked people, social cost map, paths)")
+    written += _draw_scenes(out_dir / "scenes", model)
+    print(f"open the rerun recording with: rerun {rrd}")
+    return written
+
+
+FIGURE_AT_NS = 12_000_000_000  # the replay figure shows the scene 12 s into the recording
+
+
+def _draw_moment(out: Path, r, seconds: float) -> Path:
+    people = np.array([t.xy for t in r.tracks if t.state in ("confirmed", "memory")]).reshape(-1, 2)
+    rel = people - r.robot_xy
+    goal = None if r.goal_xy is None else r.goal_xy - r.robot_xy
+    scene = Scene(rel, goal)
+    social = plan_scene(r.costmap.cost, scene) if goal is not None else None
+    plain = plan_scene(np.zeros_like(r.costmap.cost), scene) if goal is not None else None
+    return draw_scene(
+        out,
+        rel,
+        goal,
+        r.costmap.cost,
+        social,
+        plain,
+        f"sample recording at {seconds:.0f} s: {len(rel)} people tracked (robot at the centre)",
+    )
+
+
+def _draw_scenes(out_dir: Path, model) -> list[Path]:
+    """One PNG per hand-placed scene."""
     out_dir.mkdir(parents=True, exist_ok=True)
     written = []
-    print(f"model: {model.arch} ({model.meta.get('command', 'unknown command')})")
     for key, (title, scene) in DEMO_SCENES.items():
         cost = model.predict(scene.people, scene.goal)
         social = plan_scene(cost, scene)

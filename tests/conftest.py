@@ -9,3 +9,34 @@ import torch
 @pytest.fixture(autouse=True, scope="session")
 def _torch_threads() -> None:
     torch.set_num_threads(2)
+
+
+@pytest.fixture(scope="session")
+def sprites():
+    """Persons cut out of ultralytics' bus.jpg by the real YOLOv8n."""
+    from socialnav.sample import person_sprites
+
+    return person_sprites()
+
+
+@pytest.fixture(scope="session")
+def sample_bag(tmp_path_factory, sprites):
+    """The full sample recording (ROS 2), written once per test session."""
+    from bags.sample import write_sample
+
+    return write_sample(tmp_path_factory.mktemp("sample") / "tiago_sample", sprites, progress=False)
+
+
+@pytest.fixture(scope="session")
+def export_cache(tmp_path_factory):
+    """A fresh cache for exported detectors (so the export itself is tested)."""
+    import os
+
+    path = tmp_path_factory.mktemp("cache")
+    old = os.environ.get("SOCIALNAV_CACHE")
+    os.environ["SOCIALNAV_CACHE"] = str(path)
+    yield path
+    if old is None:
+        os.environ.pop("SOCIALNAV_CACHE", None)
+    else:
+        os.environ["SOCIALNAV_CACHE"] = old

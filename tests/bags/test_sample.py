@@ -132,6 +132,8 @@ def test_written_recording_reads_back(tmp_path, ros1):
     out = tmp_path / ("sample.bag" if ros1 else "sample")
     write_sample(out, [_sprite()], ros1=ros1, duration=0.5, progress=False)
     assert out.exists() and not any(p.name.startswith(".") for p in tmp_path.iterdir())
+    if not ros1:  # the files inside carry the final name, not the temporary one
+        assert sorted(p.name for p in out.iterdir()) == ["metadata.yaml", "sample.mcap"]
     world = SampleWorld([_sprite()], ros1=ros1, duration=0.5)
     with Recording([out], profile="auto") as rec:
         frames = list(rec.frames())

@@ -1,0 +1,148 @@
+"""Perception on the sample recording against its ground truth, and detector speed.
+
+    .venv/bin/python scripts/bench_perception.py [--bag DIR] [--backend pytorch openvino]
+                                                 [--imgsz 640 320] [--every 1]
+
+For each backend and image size: recall of the people fully in view within 6 m, floor-position
+error (median, 90th percentile), frames without ghosts (an observation > 0.5 m from every true
+person), and the median time of detection + localisation per frame. Then the boxes of the
+exported backends against PyTorch's (IoU of boxes with score ≥ 0.5) on ultralytics' sample
+images and on recording frames.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
+
+import cv2
+import numpy as np
+from scipy.optimize import linear_sum_assignment
+
+from bags.reader import Recording
+from bags.sample import SampleWorld, read_ground_truth
+from perception.backends import make_backend
+from perception.localize import localize
+from socialnav.demo import sample_recording
+from socialnav.sample import asset_path, person_sprites
+
+MAX_RANGE = 6.0  # people fully in view (SampleWorld.fully_in_view) within 6 m count for recall
+GHOST = 0.5
+
+
+def iou(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """(n, m) IoU of xyxy boxes."""
+    x1 = np.maximum(a[:, None, 0], b[None, :, 0])
+    y1 = np.maximum(a[:, None, 1], b[None, :, 1])
+    x2 = np.minimum(a[:, None, 2], b[None, :, 2])
+    y2 = np.minimum(a[:, None, 3], b[None, :, 3])
+    inter = np.clip(x2 - x1, 0, None) * np.clip(y2 - y1, 0, None)
+    area = lambda r: (r[:, 2] - r[:, 0]) * (r[:, 3] - r[:, 1])  # noqa: E731
+    return inter / (area(a)[:, None] + area(b)[None, :] - inter)
+
+
+def evaluate(bag: Path, detector, every: int, world: SampleWorld) -> dict[str, float]:
+    truth = read_ground_truth(bag)
+    found = total = 0
+    errors: list[float] = []
+    ghost_frames = frames = 0
+    times: list[float] = []
+    with Recording([bag]) as rec:
+        for k, f in enumerate(rec.frames()):
+            if k % every:
+                continue
+            ns = f.rgbd.stamp_ns
+            pose = rec.tf.lookup("odom", f.rgbd.camera.frame_id, ns)
+            t0 = time.perf_counter()
+            det = detector.detect(f.rgbd.rgb)
+            obs, _ = localize(ns, f.rgbd.depth, f.rgbd.camera, pose, det.boxes, det.scores)
+            times.append(time.perf_counter() - t0)
+            gt = truth[ns][:, :2]
+            cam_xy = pose.translation[:2]
+            want = world.fully_in_view(ns) & (np.linalg.norm(gt - cam_xy, axis=1) <= MAX_RANGE)
+            frames += 1
+            xy = np.array([o.xy for o in obs]).reshape(-1, 2)
+            d = np.linalg.norm(xy[:, None] - gt[None], axis=2)
+            if len(xy) and np.any(d.min(axis=1) > GHOST):
+                ghost_frames += 1
+            idx = np.nonzero(want)[0]
+            total += len(idx)
+            if len(idx) and len(xy):
+                cost = d[:, idx]
+                r, c = linear_sum_assignment(cost)
+                ok = cost[r, c] <= GHOST
+                found += int(ok.sum())
+                errors += cost[r, c][ok].tolist()
+    e = np.array(errors) if errors else np.array([np.nan])
+    return {
+        "recall %": 100.0 * found / max(total, 1),
+        "people in view": total,
+        "error median m": float(np.median(e)),
+        "error p90 m": float(np.percentile(e, 90)),
+        "frames without ghosts %": 100.0 * (frames - ghost_frames) / max(frames, 1),
+        "detect+localise median ms": 1000.0 * float(np.median(times[3:])),
+    }
+
+
+def compare_boxes(reference, other, images: list[np.ndarray]) -> float:
+    """Smallest IoU between matched boxes of score ≥ 0.5 (reference's boxes all matched)."""
+    worst = 1.0
+    for img in images:
+        a, b = reference.detect(img), other.detect(img)
+        a_boxes = a.boxes[a.scores >= 0.5]
+        if len(a_boxes) == 0:
+            continue
+        if len(b) == 0:
+            return 0.0
+        m = iou(a_boxes, b.boxes)
+        worst = min(worst, float(m.max(axis=1).min()))
+    return worst
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--bag", type=Path, help="sample recording (default: the demo's cached one)")
+    p.add_argument("--backend", nargs="+", default=["pytorch", "openvino"])
+    p.add_argument("--imgsz", nargs="+", type=int, default=[640, 320])
+    p.add_argument("--every", type=int, default=1, help="use every N-th frame")
+    args = p.parse_args()
+    bag = args.bag or sample_recording()
+    world = SampleWorld(person_sprites())
+    detectors = {}
+    print(f"sample recording: {bag}")
+    header = None
+    for backend in args.backend:
+        for imgsz in args.imgsz:
+            det = make_backend(backend, imgsz=imgsz, conf=0.4)
+            detectors[backend, imgsz] = det
+            res = evaluate(bag, det, args.every, world)
+            if header is None:
+                header = "backend   imgsz  " + "  ".join(f"{k:>14}" for k in res)
+                print(header)
+            print(f"{backend:9} {imgsz:5}  " + "  ".join(f"{v:14.3f}" for v in res.values()))
+    images = [
+        cv2.cvtColor(cv2.imread(str(asset_path(n))), cv2.COLOR_BGR2RGB)
+        for n in ("bus.jpg", "zidane.jpg")
+    ]
+    with Recording([bag]) as rec:
+        frames = [f.rgbd.rgb for k, f in enumerate(rec.frames()) if k % 20 == 0]
+    for (backend, imgsz), det in detectors.items():
+        ref = detectors.get(("pytorch", imgsz))
+        if backend == "pytorch" or ref is None:
+            continue
+        ours = compare_boxes(ref, det, frames)
+        # the sample images are not 4:3: compare them at the exported backend's own shape
+        print(
+            f"{backend} {imgsz} vs pytorch {imgsz}: smallest IoU of boxes (score ≥ 0.5) on "
+            f"recording frames {ours:.3f}"
+        )
+        ref_img = make_backend("pytorch", imgsz=imgsz, conf=0.25)
+        print(
+            f"{backend} {imgsz} vs pytorch {imgsz} on bus.jpg, zidane.jpg: "
+            f"{compare_boxes(ref_img, det, images):.3f}"
+        )
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,130 @@
+"""``socialnav replay``: one or several recordings, optionally in parallel processes."""
+
+from __future__ import annotations
+
+import json
+import sys
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from bags.errors import BagError
+
+__all__ = ["ReplayJob", "format_summary", "make_detector", "run_replays"]
+
+
+@dataclass(frozen=True)
+class ReplayJob:
+    """The command line's options (picklable, for worker processes)."""
+
+    out: Path
+    profile: str = "auto"
+    topics: dict[str, str] = field(default_factory=dict)
+    calib: str | None = None
+    goal_xy: tuple[float, float] | None = None
+    world_frame: str = "odom"
+    every: int = 1
+    rerun: Path | None = None
+    force: bool = False
+    backend: str = "auto"
+    imgsz: int = 640
+    conf: float = 0.4
+    model: str | None = None
+
+
+def make_detector(backend: str = "auto", imgsz: int = 640, conf: float = 0.4) -> Any:
+    """The person detector for ``backend`` (``auto``: the fastest one installed)."""
+    from perception.backends import make_backend
+
+    return make_backend(backend, imgsz=imgsz, conf=conf)
+
+
+def _one(bag: Path, out: Path, job: ReplayJob, progress: bool, quiet: bool) -> dict[str, Any]:
+    from costmap.model import load_model
+    from socialnav.pipeline import ReplayConfig, ReplayError, replay_recording
+
+    cfg = ReplayConfig(
+        profile=job.profile,
+        topics=dict(job.topics),
+        calib=job.calib,
+        goal_xy=job.goal_xy,
+        world_frame=job.world_frame,
+        every=job.every,
+    )
+    sink = None
+    rrd = None
+    try:
+        detector = make_detector(job.backend, job.imgsz, job.conf)
+        model = load_model(job.model)
+        if job.rerun is not None:
+            from socialnav.viz import RerunSink
+
+            rrd = job.rerun if job.rerun.suffix == ".rrd" else job.rerun / f"{bag.name}.rrd"
+            sink = RerunSink(rrd, bag.name)
+        summary = replay_recording(
+            [bag],
+            out,
+            detector,
+            model,
+            cfg,
+            force=job.force,
+            progress=progress,
+            quiet=quiet,
+            sink=sink,
+        )
+    except (BagError, ReplayError, ValueError, OSError) as err:
+        return {"recording": [str(bag)], "error": str(err)}
+    finally:
+        if sink is not None:
+            sink.close()
+    summary["output"] = str(out)
+    if rrd is not None:
+        summary["rerun"] = str(rrd)
+    return summary
+
+
+def format_summary(s: dict[str, Any]) -> str:
+    """A few lines for the terminal."""
+    name = Path(s["recording"][0]).name
+    if "error" in s:
+        return f"{name}: error: {s['error']}"
+    f, sec = s["frames"], s["seconds"]
+    busiest = ", ".join(f"{k} {v * 1000 / max(f['processed'], 1):.1f}" for k, v in sec.items())
+    lines = [
+        f"{name}: {f['processed']} of {f['read']} frames processed at {s['fps']} fps, "
+        f"{f['costmaps']} cost maps, {s['tracks']} people tracked, "
+        f"{s['memories_cleared_by_lidar']} memories cleared by the lidar",
+        f"  per frame [ms]: {busiest}",
+        f"  output: {s['output']}",
+    ]
+    if s.get("skipped"):
+        lines.append("  skipped: " + "; ".join(f"{k}: {v}" for k, v in s["skipped"].items()))
+    if s.get("rerun"):
+        lines.append(f"  rerun: {s['rerun']} (open with: rerun {s['rerun']})")
+    return "\n".join(lines)
+
+
+def run_replays(bags: list[Path], job: ReplayJob, jobs: int = 1) -> list[dict[str, Any]]:
+    """Replay each recording into ``job.out`` (one) or ``job.out/<name>/`` (several)."""
+    names = [b.name for b in bags]
+    if len(set(names)) != len(names):
+        msg = "two recordings have the same name; replay them into different --out folders"
+        raise ValueError(msg)
+    outs = [job.out] if len(bags) == 1 else [job.out / b.name for b in bags]
+    if len(bags) > 1:
+        job.out.mkdir(parents=True, exist_ok=True)
+    if jobs > 1 and len(bags) > 1:
+        with ProcessPoolExecutor(max_workers=jobs) as pool:
+            futures = [pool.submit(_one, b, o, job, False, True) for b, o in zip(bags, outs)]
+            summaries = [f.result() for f in futures]
+    else:
+        summaries = [_one(b, o, job, True, False) for b, o in zip(bags, outs)]
+    for s in summaries:
+        print(format_summary(s))
+    if len(bags) > 1:
+        (job.out / "summary.json").write_text(json.dumps(summaries, indent=2) + "\n")
+    failed = [s for s in summaries if "error" in s]
+    if failed:
+        print(f"socialnav: error: {len(failed)} of {len(bags)} recordings failed", file=sys.stderr)
+    return summaries

@@ -1,0 +1,73 @@
+import cv2
+import numpy as np
+import pytest
+
+from perception.backends import ExportedDetector, make_backend
+from perception.detector import Detections, UltralyticsDetector
+from perception.errors import WeightsError
+from perception.weights import YOLOV8N_SHA256, default_weights, sha256_of
+from socialnav.sample import asset_path
+
+
+def _rgb(name):
+    return cv2.cvtColor(cv2.imread(str(asset_path(name))), cv2.COLOR_BGR2RGB)
+
+
+@pytest.fixture(scope="module")
+def pytorch():
+    return UltralyticsDetector(conf=0.25)
+
+
+def iou(a, b):
+    x1, y1 = np.maximum(a[:, None, :2], b[None, :, :2]).transpose(2, 0, 1)
+    x2, y2 = np.minimum(a[:, None, 2:], b[None, :, 2:]).transpose(2, 0, 1)
+    inter = np.clip(x2 - x1, 0, None) * np.clip(y2 - y1, 0, None)
+    area = lambda r: (r[:, 2] - r[:, 0]) * (r[:, 3] - r[:, 1])  # noqa: E731
+    return inter / (area(a)[:, None] + area(b)[None] - inter)
+
+
+def test_default_weights_are_the_official_yolov8n():
+    path = default_weights()
+    assert path.name == "yolov8n.pt" and path.stat().st_size == 6_549_796
+    assert sha256_of(path) == YOLOV8N_SHA256
+
+
+def test_missing_user_weights_are_a_clear_error(tmp_path):
+    with pytest.raises(WeightsError, match="do not exist"):
+        UltralyticsDetector(tmp_path / "nope.pt")
+
+
+def test_yolov8n_finds_the_four_persons_of_bus_jpg(pytorch):
+    det = pytorch.detect(_rgb("bus.jpg"))
+    assert len(det) == 4
+    assert det.boxes.shape == (4, 4) and np.all(det.boxes[:, 2] > det.boxes[:, 0])
+    assert len(pytorch.detect(_rgb("zidane.jpg"))) == 2
+
+
+def test_detections_record_validates():
+    with pytest.raises(ValueError, match="3 boxes but 2 scores"):
+        Detections(np.zeros((3, 4)), np.zeros(2))
+    assert len(Detections.empty()) == 0
+
+
+def test_openvino_export_matches_pytorch(export_cache, pytorch, sample_bag):
+    from bags.reader import Recording
+
+    ov = make_backend("openvino", conf=0.25)
+    assert isinstance(ov, ExportedDetector)
+    assert export_cache in ov.path.parents  # exported into the user cache, keyed by the hash
+    assert YOLOV8N_SHA256[:16] in str(ov.path)
+    with Recording([sample_bag]) as rec:
+        frames = [f.rgbd.rgb for k, f in enumerate(rec.frames()) if k % 40 == 20]
+    compared = 0
+    for img in [_rgb("bus.jpg"), _rgb("zidane.jpg"), *frames]:
+        a, b = pytorch.detect(img), ov.detect(img)
+        strong = a.boxes[a.scores >= 0.5]
+        if len(strong) == 0:
+            continue
+        assert len(b)
+        assert iou(strong, b.boxes).max(axis=1).min() >= 0.9
+        compared += 1
+    assert compared >= 5
+    # a second detector reuses the export
+    assert make_backend("openvino").path == ov.path
