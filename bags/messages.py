@@ -166,7 +166,8 @@ class MessageFactory:
 
     def pose_array(self, ns: int, frame_id: str, xy: np.ndarray) -> Any:
         """geometry_msgs/PoseArray from (n, 2) positions (z = 0) or (n, 3)."""
-        pts = np.asarray(xy, dtype=np.float64).reshape(len(xy), -1)
+        pts = np.asarray(xy, dtype=np.float64)
+        pts = pts.reshape(len(pts), -1) if pts.size else np.zeros((0, 3))
         if pts.shape[1] == 2:
             pts = np.column_stack([pts, np.zeros(len(pts))])
         poses = [self.pose(Transform(np.eye(3), p)) for p in pts]

@@ -82,7 +82,10 @@ class CostModel:
             # freezing a traced graph fuses conv+relu and routes all convs through oneDNN,
             # about 1.4× faster than eager at batch 1 on a 2-core CPU
             with torch.inference_mode(), warnings.catch_warnings():
-                warnings.simplefilter("ignore", DeprecationWarning)  # jit: still the fastest here
+                # jit is deprecated (DeprecationWarning, FutureWarning in torch ≥ 2.14) but still
+                # the fastest CPU path here
+                warnings.simplefilter("ignore", DeprecationWarning)
+                warnings.simplefilter("ignore", FutureWarning)
                 self._traced = torch.jit.freeze(torch.jit.trace(self._net, x[:1]))
         return self._traced(x)
 

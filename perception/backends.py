@@ -13,6 +13,7 @@ import importlib.util
 import os
 import shutil
 import sys
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -103,7 +104,9 @@ class ExportedDetector:
         from ultralytics import YOLO
 
         fmt = "openvino" if self.backend == "openvino" else "onnx"
-        YOLO(str(tmp / src.name)).export(format=fmt, imgsz=[h, w], dynamic=False, verbose=False)
+        with warnings.catch_warnings():  # torch.jit tracing warnings, harmless for export
+            warnings.simplefilter("ignore")
+            YOLO(str(tmp / src.name)).export(format=fmt, imgsz=[h, w], dynamic=False, verbose=False)
         (tmp / src.name).unlink()
         shutil.rmtree(folder, ignore_errors=True)
         tmp.rename(folder)

@@ -1,6 +1,7 @@
 """From a person's box and the depth image to where they stand on the floor, with a covariance.
 
-1. **Depth**: the valid depth pixels of a central (torso) region of the box; the person is the
+1. **Depth**: the valid depth pixels of a central (torso) region of the box, leaving out the
+   boxes of people standing in front (their feet are lower in the image); the person is the
    nearest sizeable cluster of depths (what is behind them is farther), so the depth is the
    median of the pixels within a band around a low percentile — not the median of the box,
    which lands on the wall when the box is mostly background.
@@ -45,6 +46,8 @@ class LocalizeConfig:
         pixel_sigma: uncertainty of the region's centre [px], plus ``box_sigma`` × box width.
         box_sigma: see ``pixel_sigma``.
         body_sigma: the body's own extent in the floor position [m].
+        occluder_margin: a box whose bottom is this much lower [px] stands in front (its
+            pixels are left out of the depth of the boxes behind it).
     """
 
     region_x: tuple[float, float] = (0.3, 0.7)
@@ -58,6 +61,7 @@ class LocalizeConfig:
     pixel_sigma: float = 2.0
     box_sigma: float = 0.05
     body_sigma: float = 0.05
+    occluder_margin: float = 8.0
 
 
 def _region(box: np.ndarray, shape: tuple[int, int], cfg: LocalizeConfig) -> tuple[int, ...]:
@@ -72,17 +76,25 @@ def _region(box: np.ndarray, shape: tuple[int, int], cfg: LocalizeConfig) -> tup
 
 
 def box_depth(
-    depth: np.ndarray, box: np.ndarray, cfg: LocalizeConfig = LocalizeConfig()
+    depth: np.ndarray,
+    box: np.ndarray,
+    cfg: LocalizeConfig = LocalizeConfig(),
+    occluders: np.ndarray | None = None,
 ) -> tuple[float, tuple[float, float]] | None:
     """The person's depth [m] and the pixel (u, v) it belongs to (the box's centre column, the
     torso region's centre row), or None with too few valid pixels.
 
     ``depth`` is (H, W) float [m] with NaN (or 0) where invalid; the box may reach past the
-    image border (it is clipped).
+    image border (it is clipped). Pixels inside ``occluders`` (boxes (k, 4) of people standing
+    in front) are left out, so a person partly hidden by a nearer one gets their own depth.
     """
     r0, r1, c0, c1 = _region(box, depth.shape, cfg)
     patch = np.asarray(depth[r0:r1, c0:c1], dtype=np.float64)
     valid = np.isfinite(patch) & (patch > 0)
+    for ox1, oy1, ox2, oy2 in np.asarray(occluders if occluders is not None else []).reshape(-1, 4):
+        rr = slice(max(int(np.floor(oy1)) - r0, 0), max(int(np.ceil(oy2)) - r0, 0))
+        cc = slice(max(int(np.floor(ox1)) - c0, 0), max(int(np.ceil(ox2)) - c0, 0))
+        valid[rr, cc] = False
     if np.count_nonzero(valid) < cfg.min_valid:
         return None
     d = patch[valid]
@@ -128,8 +140,12 @@ def localize(
     """
     out: list[PersonObservation] = []
     rejected: Counter[str] = Counter()
-    for box, score in zip(np.asarray(boxes).reshape(-1, 4), np.asarray(scores).reshape(-1)):
-        found = box_depth(depth, box, cfg)
+    boxes = np.asarray(boxes, dtype=np.float64).reshape(-1, 4)
+    for i, (box, score) in enumerate(zip(boxes, np.asarray(scores).reshape(-1))):
+        # people standing in front: their feet are lower in the image (nearer on the floor)
+        front = np.delete(boxes, i, axis=0)
+        front = front[front[:, 3] > box[3] + cfg.occluder_margin]
+        found = box_depth(depth, box, cfg, front)
         if found is None:
             rejected[TOO_FEW_DEPTH] += 1
             continue

@@ -77,19 +77,23 @@ class TrackerConfig:
             ``memory_max_var`` [m²].
         max_memory_age: seconds after which a memory is dropped anyway; None keeps it until the
             lidar clears it.
+        min_separation: two people cannot stand closer than this [m]: a memory that close to
+            a track seen in this frame is the same person, and the two are merged (the older
+            id survives with the seen track's state).
         clearing: when the lidar sees a memory's spot free.
     """
 
-    accel_noise: float = 1.0
+    accel_noise: float = 0.3
     init_speed_sigma: float = 1.0
     gate_probability: float = 0.99
     confirm_hits: int = 3
     confirm_window: int = 5
     tentative_misses: int = 2
     memory_after: float = 0.5
-    memory_growth: float = 0.02
-    memory_max_var: float = 0.25
+    memory_growth: float = 0.01
+    memory_max_var: float = 0.09
     max_memory_age: float | None = None
+    min_separation: float = 0.4
     clearing: ClearingConfig = ClearingConfig()
 
 
@@ -132,14 +136,19 @@ class Tracker:
         t.seen_x, t.seen_cov = kf.x.copy(), kf.P.copy()
         return t
 
-    def _predict(self, t: _Tracked, dt: float) -> None:
-        if dt <= 0:
+    def _predict(self, dt: float) -> None:
+        """Constant-velocity prediction of every moving track by ``dt`` seconds (batched: the
+        same F and Q for all, written back into each filter); memories only grow uncertain."""
+        if dt <= 0 or not self._tracks:
             return
-        if t.state == MEMORY:
-            growth = self.cfg.memory_growth * dt
-            P = t.kf.P
-            for i in (0, 1):
-                P[i, i] = min(P[i, i] + growth, max(P[i, i], self.cfg.memory_max_var))
+        moving = [t for t in self._tracks if t.state != MEMORY]
+        for t in self._tracks:
+            if t.state == MEMORY:
+                P = t.kf.P
+                growth = self.cfg.memory_growth * dt
+                for i in (0, 1):
+                    P[i, i] = min(P[i, i] + growth, max(P[i, i], self.cfg.memory_max_var))
+        if not moving:
             return
         F = np.eye(4)
         F[0, 2] = F[1, 3] = dt
@@ -148,17 +157,25 @@ class Tracker:
         Q = np.zeros((4, 4))
         Q[np.ix_([0, 2], [0, 2])] = Q1
         Q[np.ix_([1, 3], [1, 3])] = Q1
-        t.kf.predict(F=F, Q=Q)
+        X = np.array([t.kf.x for t in moving]) @ F.T
+        P = F @ np.array([t.kf.P for t in moving]) @ F.T + Q
+        for t, x, p in zip(moving, X, P):
+            t.kf.x, t.kf.P = x, p
+            t.kf.x_prior, t.kf.P_prior = x.copy(), p.copy()
 
-    def _cost(self, obs: Sequence[PersonObservation]) -> np.ndarray:
-        cost = np.full((len(self._tracks), len(obs)), np.inf)
-        for i, t in enumerate(self._tracks):
-            x, P = t.kf.x[:2], t.kf.P[:2, :2]
-            for j, o in enumerate(obs):
-                S = P + o.cov
-                d = o.xy - x
-                cost[i, j] = float(d @ np.linalg.solve(S, d))
-        return cost
+    def _cost(self, obs: Sequence[PersonObservation]) -> tuple[np.ndarray, np.ndarray]:
+        """Squared Mahalanobis distances and negative log-likelihoods (tracks × observations,
+        up to a constant), all pairs at once."""
+        x = np.array([t.kf.x[:2] for t in self._tracks])
+        P = np.array([t.kf.P[:2, :2] for t in self._tracks])
+        z = np.array([o.xy for o in obs])
+        R = np.array([o.cov for o in obs])
+        S = P[:, None] + R[None]  # (T, O, 2, 2)
+        d = z[None] - x[:, None]  # (T, O, 2)
+        a, b, c = S[..., 0, 0], S[..., 0, 1], S[..., 1, 1]
+        det = a * c - b * b
+        d2 = (c * d[..., 0] ** 2 - 2 * b * d[..., 0] * d[..., 1] + a * d[..., 1] ** 2) / det
+        return d2, d2 + np.log(det)
 
     def update(
         self,
@@ -186,15 +203,17 @@ class Tracker:
             raise TrackingError(msg)
         dt = 0.0 if self._stamp_ns is None else (stamp_ns - self._stamp_ns) / SEC
         self._stamp_ns = stamp_ns
-        for t in self._tracks:
-            self._predict(t, dt)
+        self._predict(dt)
         obs = list(observations)
         assigned: dict[int, int] = {}
         if self._tracks and obs:
-            cost = self._cost(obs)
-            big = self._gate * 1e3 + 1.0
-            rows, cols = linear_sum_assignment(np.where(cost <= self._gate, cost, big))
-            assigned = {int(r): int(c) for r, c in zip(rows, cols) if cost[r, c] <= self._gate}
+            # gate on the Mahalanobis distance, assign by likelihood (d² + ln det S): an
+            # uncertain track (a memory) must not win an observation a certain one explains
+            d2, nll = self._cost(obs)
+            ok = d2 <= self._gate
+            big = float(np.abs(nll[ok]).max(initial=0.0)) * 10 + 1e3
+            rows, cols = linear_sum_assignment(np.where(ok, nll, big))
+            assigned = {int(r): int(c) for r, c in zip(rows, cols) if ok[r, c]}
         for i, t in enumerate(self._tracks):
             j = assigned.get(i)
             if j is None:
@@ -237,7 +256,26 @@ class Tracker:
             ):
                 continue
             keep.append(t)
-        self._tracks = keep
+        self._tracks = self._merge(keep, stamp_ns)
+
+    def _merge(self, tracks: list[_Tracked], stamp_ns: int) -> list[_Tracked]:
+        seen = [t for t in tracks if t.state == CONFIRMED and t.last_seen_ns == stamp_ns]
+        gone: set[int] = set()
+        for m in (t for t in tracks if t.state == MEMORY):
+            for s in seen:
+                if (
+                    s.id in gone
+                    or np.linalg.norm(m.kf.x[:2] - s.kf.x[:2]) >= self.cfg.min_separation
+                ):
+                    continue
+                if m.id < s.id:  # the memory is the older track: it lives on, seen again
+                    m.kf, m.state, m.hits, m.misses = s.kf, CONFIRMED, s.hits, 0
+                    m.last_seen_ns, m.seen_x, m.seen_cov = s.last_seen_ns, s.seen_x, s.seen_cov
+                    gone.add(s.id)
+                else:
+                    gone.add(m.id)
+                break
+        return [t for t in tracks if t.id not in gone]
 
     def _clear(self, scan: Scan, world_from_laser: Transform) -> None:
         memories = [t for t in self._tracks if t.state == MEMORY]

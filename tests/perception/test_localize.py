@@ -125,3 +125,19 @@ def test_observation_record_validates_shapes():
         PersonObservation(0, np.zeros(3), np.eye(2))
     with pytest.raises(CalibError, match="positive definite"):
         PersonObservation(0, np.zeros(2), np.zeros((2, 2)))
+
+
+def test_person_partly_behind_a_nearer_one_gets_their_own_depth():
+    depth = flat_depth(6.0)
+    behind = box_at(320, 200, half_w=30, half_h=50)
+    front = np.array([300.0, 150.0, 325.0, 420.0])  # feet lower: nearer
+    depth[:, :] = 4.0  # the person behind, everywhere in view …
+    depth[150:420, 300:325] = 2.0  # … except where the nearer one covers most of the torso
+    (o_behind, o_front), _ = localize(
+        0, depth, CAM, level_camera(), np.array([behind, front]), [0.9, 0.9], NO_BODY
+    )
+    assert o_behind.xy[0] == pytest.approx(4.0, abs=1e-6)
+    assert o_front.xy[0] == pytest.approx(2.0, abs=1e-6)
+    # without the other box the nearer person's depth wins
+    z, _ = box_depth(depth, behind)
+    assert z == pytest.approx(2.0)

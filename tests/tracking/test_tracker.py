@@ -212,3 +212,14 @@ def test_real_scans_clear_free_space_and_keep_returns():
             assert view_spots(s, ORIGIN, np.array(spots_free), cfg).free.all()
             checked_free += len(spots_free)
     assert checked_free >= 10 and checked_kept >= 50
+
+
+def test_a_memory_beside_a_seen_track_is_merged_into_the_older_id():
+    # the same person seen 0.3 m away: outside the memory's gate at first (a new track) …
+    tr2 = Tracker(TrackerConfig(gate_probability=0.5, memory_growth=0.0))
+    track, ns = make_memory(tr2, 3.0, 0.0)
+    for k in range(4):
+        tracks = tr2.update(ns + k * 100 * MS, [obs(ns + k * 100 * MS, 3.3, 0.0)])
+    # … confirmed next to the memory: one person, who keeps the older id
+    assert [(t.id, t.state) for t in tracks] == [(track.id, CONFIRMED)]
+    np.testing.assert_allclose(tracks[0].xy, [3.3, 0.0], atol=0.05)
