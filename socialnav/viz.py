@@ -113,8 +113,8 @@ class RerunSink:
             ),
         )
         rec.log("world/camera/image", rr.Image(r.frame.rgbd.rgb).compress(jpeg_quality=80))
-        depth = np.nan_to_num(r.frame.rgbd.depth, nan=0.0)
-        rec.log("world/camera/depth", rr.DepthImage(depth, meter=1.0, colormap="turbo"))
+        mm = np.nan_to_num(r.frame.rgbd.depth * 1000.0, nan=0.0).clip(0, 65535).astype(np.uint16)
+        rec.log("world/camera/depth", rr.DepthImage(mm, meter=1000.0, colormap="turbo"))
         det = r.detections
         rec.log(
             "world/camera/detections",

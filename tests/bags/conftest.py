@@ -27,10 +27,14 @@ def write_recording(
     depth_offset_ns: int = 2 * MS,
     ros2_names: bool = True,
     start_ms: int = 1_000,
+    tf: bool = True,
+    stamps_ms: list[int] | None = None,
 ) -> Path:
     """n RGB-D frames at 10 Hz from ``start_ms``, camera_info first, TF, scans at 20 Hz, a goal.
 
     storage: "mcap", "sqlite3" or "ros1". Pixel (0, 0) of frame k holds red = k, depth = 1 + k.
+    tf: write TF (static and dynamic). stamps_ms: header stamps of the images instead of 10 Hz
+    (written in this order, e.g. going backwards or repeated).
     """
     ros1 = storage == "ros1"
     store = typestore_for(ros1)
@@ -58,27 +62,30 @@ def write_recording(
             [("base_footprint", "cam_optical", t0, Transform(np.eye(3), np.array([0, 0, 1.0])))]
         )
         c_static = conn("/tf_static", static)
-        writer.write(c_static, t0, f.serialize(static))
+        if tf:
+            writer.write(c_static, t0, f.serialize(static))
         c_tf = c_rgb = c_depth = c_scan = None
         for k in range(2 * n + 2):
             t = t0 + k * 50 * MS
-            tf = f.tf(
+            tf_msg = f.tf(
                 [("odom", "base_footprint", t, Transform(np.eye(3), np.array([0.1 * k, 0, 0])))]
             )
-            c_tf = c_tf or conn("/tf", tf)
-            writer.write(c_tf, t, f.serialize(tf))
+            if tf:
+                c_tf = c_tf or conn("/tf", tf_msg)
+                writer.write(c_tf, t, f.serialize(tf_msg))
             sc = f.scan(Scan(t, "laser", -1.0, 0.5, np.full(5, 2.0 + k, np.float32), 0.05, 25.0))
             c_scan = c_scan or conn("/scan", sc)
             writer.write(c_scan, t + MS, f.serialize(sc))
             if k % 2 == 0 and k // 2 < n:
                 i = k // 2
+                ts = t if stamps_ms is None else stamps_ms[i] * MS
                 rgb = np.zeros((6, 8, 3), np.uint8)
                 rgb[0, 0, 0] = i
-                img = f.image(t, "cam_optical", rgb, "rgb8")
+                img = f.image(ts, "cam_optical", rgb, "rgb8")
                 c_rgb = c_rgb or conn(f"{pre}/rgb/image_raw", img)
                 writer.write(c_rgb, t + 3 * MS, f.serialize(img))
                 d = np.full((6, 8), 1.0 + i, np.float32)
-                dep = f.image(t + depth_offset_ns, "cam_optical", d, "32FC1")
+                dep = f.image(ts + depth_offset_ns, "cam_optical", d, "32FC1")
                 c_depth = c_depth or conn(f"{pre}/depth_registered/image_raw", dep)
                 writer.write(c_depth, t + 4 * MS, f.serialize(dep))
             if k == 3:

@@ -1,0 +1,181 @@
+"""The replay pipeline: outputs, their formats, faults and bad input."""
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from bags.errors import BagError
+from costmap.model import load_model
+from perception.detector import Detections
+from perception.localize import LocalizeConfig
+from socialnav.cli import main
+from socialnav.pipeline import ReplayConfig, ReplayError, replay_recording
+from tests.bags.conftest import write_recording
+
+
+class NoPeople:
+    def detect(self, rgb):
+        return Detections.empty()
+
+
+class OnePerson:
+    """A box over the whole (tiny) test image: depth 1 + k m, straight ahead."""
+
+    def detect(self, rgb):
+        h, w = rgb.shape[:2]
+        return Detections(np.array([[0.0, 0.0, w, h]]), np.array([0.9]))
+
+
+@pytest.fixture(scope="module")
+def model():
+    return load_model()
+
+
+def test_outputs_and_their_formats(tmp_path, model):
+    bag = write_recording(tmp_path / "rec", "mcap", n=6)
+    out = tmp_path / "out"
+    cfg = ReplayConfig(localize=LocalizeConfig(min_valid=4))  # the test images are 8×6
+    summary = replay_recording([bag], out, OnePerson(), model, cfg, progress=False)
+    assert sorted(p.name for p in out.iterdir()) == ["bag", "summary.json", "tracks.jsonl"]
+    assert summary == json.loads((out / "summary.json").read_text())
+    assert summary["frames"] == {"read": 6, "processed": 6, "costmaps": 6, "skipped": 0}
+    assert set(summary["seconds"]) == {
+        "decode",
+        "pose",
+        "detect",
+        "localise",
+        "track",
+        "grid",
+        "network",
+        "write",
+    }
+    lines = [json.loads(x) for x in (out / "tracks.jsonl").read_text().splitlines()]
+    assert len(lines) == 6 and lines[0]["frame_id"] == "odom"
+    assert set(lines[-1]["tracks"][0]) == {"id", "x", "y", "vx", "vy", "state"}
+    assert lines[-1]["tracks"][0]["state"] == "confirmed"
+    # the output bag, read by an independent reader (mcap + mcap-ros2-support)
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+
+    (mcap_file,) = (out / "bag").glob("*.mcap")
+    with open(mcap_file, "rb") as f:
+        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        msgs = list(reader.iter_decoded_messages())
+    grids = [m for _, c, _, m in msgs if c.topic == "/social_costmap"]
+    people = [m for _, c, _, m in msgs if c.topic == "/social_costmap/people"]
+    assert len(grids) == len(people) == 6
+    g = grids[-1]
+    assert (g.info.width, g.info.height) == (120, 120)
+    assert g.info.resolution == pytest.approx(0.2)
+    assert g.header.frame_id == "odom"
+    # the grid is centred on the robot (odom → base_footprint moved 0.1 m per 50 ms)
+    robot_x = lines[-1]["stamp_ns"] / 1e9
+    assert g.info.origin.position.x + 12.0 == pytest.approx(0.2 * (robot_x - 1.0) * 10, abs=0.11)
+    assert len(people[-1].poses) == 1
+
+
+def test_every_n_frames_and_no_goal(tmp_path, model, capsys):
+    bag = write_recording(tmp_path / "rec", "mcap", n=6)
+    s = replay_recording(
+        [bag], tmp_path / "out", NoPeople(), model, ReplayConfig(every=3), progress=False
+    )
+    assert s["frames"]["costmaps"] == 2
+    # the goal arrives after the first frames: said once
+    assert capsys.readouterr().err.count("no goal yet") == 1
+
+
+def test_no_tf_without_calib_skips_frames_with_the_reason(tmp_path, model, capsys):
+    bag = write_recording(tmp_path / "rec", "mcap", n=4, tf=False)
+    s = replay_recording([bag], tmp_path / "out", NoPeople(), model, progress=False)
+    assert s["frames"]["processed"] == 0 and s["frames"]["read"] == 4
+    (reason,) = s["skipped"]
+    assert "no TF" in reason and "--calib" in reason and s["skipped"][reason] == 4
+    assert capsys.readouterr().err.count("warning") == 1  # one warning per reason
+
+
+def test_calibration_file_replaces_tf(tmp_path, model):
+    bag = write_recording(tmp_path / "rec", "mcap", n=4, tf=False)
+    calib = tmp_path / "cam.yaml"
+    calib.write_text(
+        "robot_frame: base_footprint\ncamera_frame: cam_optical\n"
+        "camera_pose:\n  xyz: [0.0, 0.0, 1.0]\n  rpy_deg: [0.0, 0.0, 0.0]\n"
+    )
+    cfg = ReplayConfig(calib=str(calib), localize=LocalizeConfig(min_valid=4))
+    s = replay_recording([bag], tmp_path / "out", OnePerson(), model, cfg, progress=False)
+    assert s["frames"]["processed"] == 4 and s["camera_pose"] == "calibration"
+    assert s["world_frame"] == "base_footprint"
+
+
+def test_time_going_backwards_and_duplicates_are_skipped(tmp_path, model):
+    bag = write_recording(tmp_path / "rec", "mcap", n=5, stamps_ms=[1000, 1100, 1050, 1100, 1300])
+    s = replay_recording([bag], tmp_path / "out", NoPeople(), model, progress=False)
+    assert s["frames"]["processed"] == 3
+    assert s["skipped"] == {"rgb stamp not after the previous frame": 2}
+
+
+def test_existing_output_is_refused_and_kept(tmp_path, model):
+    bag = write_recording(tmp_path / "rec", "mcap", n=2)
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "mine.txt").write_text("keep")
+    with pytest.raises(ReplayError, match="exists"):
+        replay_recording([bag], out, NoPeople(), model, progress=False)
+    assert (out / "mine.txt").read_text() == "keep"
+
+
+def test_interrupt_leaves_nothing_that_looks_complete(tmp_path, model):
+    bag = write_recording(tmp_path / "rec", "mcap", n=6)
+
+    def interrupt(_):
+        raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        replay_recording([bag], tmp_path / "out", NoPeople(), model, progress=False, sink=interrupt)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["rec"]
+
+
+def test_truncated_bag_fails_cleanly(tmp_path, model):
+    bag = write_recording(tmp_path / "rec", "mcap", n=6)
+    f = next(bag.glob("*.mcap"))
+    f.write_bytes(f.read_bytes()[: f.stat().st_size // 2])
+    with pytest.raises(BagError):
+        replay_recording([bag], tmp_path / "out", NoPeople(), model, progress=False)
+    assert not (tmp_path / "out").exists() and not (tmp_path / ".out.partial").exists()
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["replay", "nope", "--out", "o"], "recording not found: nope"),
+        (["replay", ".", "--out", "o"], "neither a ROS 1 .bag file nor a ROS 2 bag folder"),
+        (["replay", "BAG", "--out", "o", "--goal", "1;2"], "--goal must be X,Y"),
+        (["replay", "BAG", "--out", "o", "--topic", "rgb"], "--topic must be ROLE=/topic"),
+        (["replay", "BAG", "--out", "o", "--calib", "none.yaml"], "calibration file not found"),
+    ],
+)
+def test_cli_bad_input(tmp_path, capsys, monkeypatch, args, message):
+    bag = write_recording(tmp_path / "rec", "mcap", n=2)
+    monkeypatch.chdir(tmp_path)
+    assert main([a.replace("BAG", str(bag)) for a in args]) == 2
+    err = capsys.readouterr().err
+    assert message in err and len(err.strip().splitlines()) == 1
+    assert not (tmp_path / "o").exists()
+
+
+def test_goal_option_overrides_the_recording(tmp_path, model):
+    bag = write_recording(tmp_path / "rec", "mcap", n=3)
+    seen = []
+    cfg = ReplayConfig(goal_xy=(7.0, -2.0))
+    replay_recording(
+        [bag],
+        tmp_path / "out",
+        NoPeople(),
+        model,
+        cfg,
+        progress=False,
+        sink=lambda r: seen.append(r.goal_xy),
+    )
+    assert all(np.allclose(g, [7.0, -2.0]) for g in seen) and len(seen) == 3
+    assert not math.isnan(seen[0][0])

@@ -1,0 +1,51 @@
+"""The rerun recording, read back with the SDK."""
+
+from collections import Counter
+
+from costmap.model import load_model
+from perception.localize import LocalizeConfig
+from socialnav.pipeline import ReplayConfig, replay_recording
+from socialnav.viz import RerunSink
+from tests.bags.conftest import write_recording
+from tests.socialnav.test_replay import OnePerson
+
+
+def test_rerun_recording_has_the_entities_on_ros_time(tmp_path):
+    from rerun.chunk import RrdReader
+
+    bag = write_recording(tmp_path / "rec", "mcap", n=5)
+    rrd = tmp_path / "replay.rrd"
+    sink = RerunSink(rrd, "test")
+    cfg = ReplayConfig(localize=LocalizeConfig(min_valid=4))
+    replay_recording(
+        [bag], tmp_path / "out", OnePerson(), load_model(), cfg, progress=False, sink=sink
+    )
+    sink.close()
+    assert rrd.is_file() and not (tmp_path / ".replay.rrd.partial").exists()
+    rows: Counter[str] = Counter()
+    timelines = set()
+    for chunk in RrdReader(rrd).stream().to_chunks():
+        rows[chunk.entity_path] += chunk.num_rows
+        if not chunk.is_static:
+            timelines.update(chunk.timeline_names)
+    assert "ros_time" in timelines
+    for entity in (
+        "/world/robot",
+        "/world/camera/image",
+        "/world/camera/depth",
+        "/world/camera/detections",
+        "/world/tracks",
+        "/world/memories",
+        "/world/costmap",
+        "/costmap",
+        "/world/goal",
+    ):
+        assert rows[entity] >= 3, entity  # one row per frame (the goal arrives at frame 2)
+    assert rows["/world/camera/image"] == 5 and rows["/world/costmap"] == 5
+    assert rows["/world/scan"] == 0  # its frame ("laser") is not in this recording's TF
+
+
+def test_rerun_missing_folder_is_created(tmp_path):
+    sink = RerunSink(tmp_path / "a" / "b.rrd")
+    sink.close()
+    assert (tmp_path / "a" / "b.rrd").is_file()
