@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test lint eval bench clean
+.PHONY: demo test lint eval bench clean ros1-reader
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PY) -m venv $(VENV)
@@ -18,8 +18,17 @@ $(STAMP): pyproject.toml
 demo: $(STAMP)
 	$(BIN)/socialnav demo --out out/demo
 
-test: $(STAMP) lint
+test: $(STAMP) lint ros1-reader
 	$(BIN)/pytest -q
+
+# Debian's python3-rosbag (the original ROS 1 reader) checks that our ROS 1 bags open in ROS 1;
+# its test is skipped, with the reason, where it cannot be installed
+ros1-reader:
+	@/usr/bin/python3 -c 'import rosbag' 2>/dev/null \
+		|| (command -v apt-get >/dev/null && [ "$$(id -u)" = 0 ] \
+			&& (apt-get install -y -q python3-rosbag >/dev/null \
+				|| (apt-get update -q >/dev/null && apt-get install -y -q python3-rosbag >/dev/null))) \
+		|| echo "note: python3-rosbag not installed; its test will be skipped"
 
 lint: $(STAMP)
 	$(BIN)/ruff check .

@@ -5,6 +5,7 @@ real YOLOv8n on the recording made from real photographs.
 """
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -171,3 +172,39 @@ def test_existing_output_is_refused(tmp_path):
     out.mkdir()
     with pytest.raises(BagError, match="exists"):
         write_sample(out, [_sprite()], duration=0.2, progress=False)
+
+
+def _original_rosbag() -> bool:
+    import subprocess
+
+    probe = subprocess.run(["/usr/bin/python3", "-c", "import rosbag"], capture_output=True)
+    return probe.returncode == 0
+
+
+@pytest.mark.skipif(
+    not Path("/usr/bin/python3").exists() or not _original_rosbag(),
+    reason="Debian's python3-rosbag (the original ROS 1 reader) is not installed",
+)
+def test_ros1_sample_reads_with_the_original_rosbag(tmp_path):
+    import json
+    import subprocess
+
+    out = tmp_path / "sample.bag"
+    write_sample(out, [_sprite()], ros1=True, duration=0.3, progress=False)
+    code = (
+        "import collections, json, rosbag, sys\n"
+        "c = collections.Counter()\n"
+        "enc = None\n"
+        "for topic, msg, _ in rosbag.Bag(sys.argv[1]).read_messages():\n"
+        "    c[topic] += 1\n"
+        "    if topic.endswith('depth_registered/image_raw'): enc = msg.encoding\n"
+        "print(json.dumps({'counts': c, 'depth': enc}))\n"
+    )
+    res = subprocess.run(
+        ["/usr/bin/python3", "-c", code, str(out)], capture_output=True, text=True, check=True
+    )
+    got = json.loads(res.stdout)
+    assert got["depth"] == "16UC1"
+    assert got["counts"]["/xtion/rgb/image_raw"] == 3
+    assert got["counts"]["/ground_truth/people"] == 3
+    assert got["counts"]["/tf_static"] == 1

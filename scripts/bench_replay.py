@@ -1,0 +1,132 @@
+"""The whole pipeline on the sample recording: does the robot join the queue at its end, how fast,
+and does memory stay flat?
+
+    .venv/bin/python scripts/bench_replay.py [--bag DIR] [--repeat 10] [--baseline-frames 60]
+
+1. **Queue joining**: from the first frame where every queued person is tracked (seen or
+   remembered), each processed frame's cost map is planned on from the robot to the goal and the
+   path is judged by the costmap evaluation's criteria against the *true* people.
+2. **Throughput**: processed frames per second with detection on every frame, against a baseline
+   pipeline that calls ultralytics' PyTorch predict on every frame (same run, same frames).
+3. **Memory**: the sample replayed ``--repeat`` times in one process; peak RSS after each.
+"""
+
+from __future__ import annotations
+
+import argparse
+import resource
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from bags.sample import SampleWorld, read_ground_truth
+from costmap.evaluate import check_path, plan_scene
+from costmap.model import load_model
+from costmap.scenes import Scene
+from socialnav.demo import sample_recording
+from socialnav.pipeline import FrameResult, replay_recording
+from socialnav.replay import make_detector
+from socialnav.sample import person_sprites
+
+MATCH = 0.6
+
+
+def queue_joining(bag: Path, results: list[FrameResult], world: SampleWorld) -> dict[str, float]:
+    truth = read_ground_truth(bag)
+    roles = world.roles()
+    queue = tuple(i for i, r in enumerate(roles) if r == "queue")
+    group = tuple(i for i, r in enumerate(roles) if r in ("group", "leaver"))
+    t_leave = world.stamps()[0] + 20 * 10**9
+    observed = False
+    ok = total = 0
+    reasons: dict[str, int] = {}
+    for r in results:
+        if r.costmap is None or r.goal_xy is None:
+            continue
+        ns = r.frame.rgbd.stamp_ns
+        gt = truth[ns][:, :2]
+        tracked = np.array([t.xy for t in r.tracks if t.state in ("confirmed", "memory")])
+        if not observed:
+            if len(tracked) == 0:
+                continue
+            d = np.linalg.norm(gt[list(queue)][:, None] - tracked[None], axis=2)
+            observed = bool(np.all(d.min(axis=1) <= MATCH))
+            if not observed:
+                continue
+        groups = (group,) if ns < t_leave else ()
+        scene = Scene(gt - r.robot_xy, r.goal_xy - r.robot_xy, queue, groups)
+        verdict = check_path(plan_scene(r.costmap.cost, scene), scene)
+        total += 1
+        ok += verdict == ""
+        if verdict:
+            reasons[verdict] = reasons.get(verdict, 0) + 1
+    return {"frames judged": total, "joins the queue at its end %": 100.0 * ok / max(total, 1)} | {
+        f"fails: {k}": v for k, v in reasons.items()
+    }
+
+
+class Baseline:
+    """The naive pipeline's detector: ultralytics' PyTorch predict on every frame."""
+
+    def __init__(self) -> None:
+        from perception.detector import UltralyticsDetector
+
+        self.det = UltralyticsDetector(conf=0.4)
+
+    def detect(self, rgb):
+        return self.det.detect(rgb)
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--bag", type=Path, help="sample recording (default: the demo's cached one)")
+    p.add_argument("--repeat", type=int, default=10, help="replays for the memory check")
+    p.add_argument("--baseline-frames", type=int, default=60, help="frames for the baseline")
+    args = p.parse_args()
+    bag = args.bag or sample_recording()
+    world = SampleWorld(person_sprites())
+    model = load_model()
+    detector = make_detector()
+    results: list[FrameResult] = []
+    with tempfile.TemporaryDirectory() as tmp:
+        s = replay_recording(
+            [bag], Path(tmp) / "r0", detector, model, progress=False, sink=results.append
+        )
+        print(
+            f"pipeline ({type(detector).__name__}): {s['fps']} frames/s, per frame [ms]: "
+            + ", ".join(
+                f"{k} {1000 * v / s['frames']['processed']:.1f}" for k, v in s["seconds"].items()
+            )
+        )
+        for k, v in queue_joining(bag, results, world).items():
+            print(f"{k}: {v}")
+        del results
+        n = args.baseline_frames
+        fast = replay_recording(
+            [bag], Path(tmp) / "fast", detector, model, progress=False, max_frames=n
+        )
+        base = replay_recording(
+            [bag], Path(tmp) / "base", Baseline(), model, progress=False, max_frames=n
+        )
+        print(
+            f"first {n} frames: ours {fast['fps']} frames/s, baseline (ultralytics PyTorch "
+            f"predict) {base['fps']} frames/s: {fast['fps'] / base['fps']:.2f}×"
+        )
+        peaks = []
+        for i in range(args.repeat):
+            t0 = time.perf_counter()
+            replay_recording(
+                [bag], Path(tmp) / f"m{i}", detector, model, progress=False, force=True
+            )
+            peaks.append(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024)
+            print(
+                f"replay {i + 1}/{args.repeat}: {time.perf_counter() - t0:.1f} s, "
+                f"peak RSS {peaks[-1]:.0f} MiB"
+            )
+    print(f"peak RSS after 1 replay {peaks[0]:.0f} MiB, after {args.repeat}: {peaks[-1]:.0f} MiB")
+
+
+if __name__ == "__main__":
+    main()
