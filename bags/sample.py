@@ -47,7 +47,7 @@ __all__ = [
     "write_sample",
 ]
 
-SAMPLE_VERSION = 1  # bump when the recording changes (the demo's cache is keyed by it)
+SAMPLE_VERSION = 2  # bump when the recording changes (the demo's cache is keyed by it)
 GROUND_TRUTH_TOPIC = "/ground_truth/people"
 LEG_RADIUS = 0.15  # legs at scan height, one cylinder per person [m]
 BODY_DEPTH = 0.15  # the front of the body is this much nearer than its centre [m]
@@ -199,7 +199,8 @@ class SampleWorld:
             heading += math.radians(rng.uniform(-4.0, 4.0))
             p = p + rng.uniform(0.75, 0.95) * np.array([math.cos(heading), math.sin(heading)])
             people.append(_Person(_still(tuple(p)), rng.uniform(1.62, 1.85), len(people), "queue"))
-        # group of three talking, left of the robot's final position
+        # group of three talking, left of the robot's final position, clear of the queue's
+        # entrance; the member nearest the robot's final heading walks away at 20 s
         centre = np.array([5.2, 3.0])
         for k, ang in enumerate((200.0, 320.0, 80.0)):
             xy = centre + 0.62 * np.array(

@@ -147,6 +147,7 @@ def _draw_moment(out: Path, r, seconds: float) -> Path:
         social,
         plain,
         f"sample recording at {seconds:.0f} s: {len(rel)} people tracked (robot at the centre)",
+        verdicts=None,
     )
 
 

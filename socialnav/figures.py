@@ -20,7 +20,7 @@ def draw_scene(
     path_plain: np.ndarray | None,
     title: str,
     spec: GridSpec = GRID,
-    verdicts: tuple[str, str] = ("", ""),
+    verdicts: tuple[str, str] | None = ("", ""),
 ) -> Path:
     """Write a PNG: the network input and the social cost map with both planned paths.
 
@@ -32,7 +32,8 @@ def draw_scene(
         path_social: (k, 2) path planned with the social map [m], or None.
         path_plain: (k, 2) path planned with people as obstacles only, or None.
         title: figure title.
-        verdicts: what the success criteria said of each path ("" = keeps the norms).
+        verdicts: what the success criteria said of each path ("" = keeps the norms); None
+            when there is no ground truth to judge by (a replay).
     """
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
@@ -54,10 +55,13 @@ def draw_scene(
         cost, origin="lower", extent=ext, cmap="magma_r", vmin=0, vmax=1, interpolation="nearest"
     )
     fig.colorbar(im, ax=ax_cost, fraction=0.046, pad=0.04, label="social cost")
-    labels = (
-        f"with social map{' — ' + verdicts[0] if verdicts[0] else ' — follows the norms'}",
-        f"without social map{' — ' + verdicts[1] if verdicts[1] else ' — follows the norms'}",
-    )
+    if verdicts is None:
+        labels = ("with social map", "without social map")
+    else:
+        labels = (
+            f"with social map{' — ' + verdicts[0] if verdicts[0] else ' — follows the norms'}",
+            f"without social map{' — ' + verdicts[1] if verdicts[1] else ' — follows the norms'}",
+        )
     for path, style, lab in ((path_social, "-", labels[0]), (path_plain, "--", labels[1])):
         if path is not None:
             ax_cost.plot(
