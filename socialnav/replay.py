@@ -40,7 +40,16 @@ def make_detector(backend: str = "auto", imgsz: int = 640, conf: float = 0.4) ->
     return make_backend(backend, imgsz=imgsz, conf=conf)
 
 
-def _one(bag: Path, out: Path, job: ReplayJob, progress: bool, quiet: bool) -> dict[str, Any]:
+def _rrd_path(rerun: Path, bag: Path, several: bool) -> Path:
+    """``FILE.rrd`` for one recording; ``FILE-<name>.rrd`` each with several; a folder: inside."""
+    if rerun.suffix != ".rrd":
+        return rerun / f"{bag.name}.rrd"
+    return rerun.with_name(f"{rerun.stem}-{bag.name}.rrd") if several else rerun
+
+
+def _one(
+    bag: Path, out: Path, job: ReplayJob, progress: bool, quiet: bool, several: bool = False
+) -> dict[str, Any]:
     from costmap.model import load_model
     from socialnav.pipeline import ReplayConfig, ReplayError, replay_recording
 
@@ -60,7 +69,7 @@ def _one(bag: Path, out: Path, job: ReplayJob, progress: bool, quiet: bool) -> d
         if job.rerun is not None:
             from socialnav.viz import RerunSink
 
-            rrd = job.rerun if job.rerun.suffix == ".rrd" else job.rerun / f"{bag.name}.rrd"
+            rrd = _rrd_path(job.rerun, bag, several)
             sink = RerunSink(rrd, bag.name)
         summary = replay_recording(
             [bag],
@@ -116,10 +125,10 @@ def run_replays(bags: list[Path], job: ReplayJob, jobs: int = 1) -> list[dict[st
         job.out.mkdir(parents=True, exist_ok=True)
     if jobs > 1 and len(bags) > 1:
         with ProcessPoolExecutor(max_workers=jobs) as pool:
-            futures = [pool.submit(_one, b, o, job, False, True) for b, o in zip(bags, outs)]
+            futures = [pool.submit(_one, b, o, job, False, True, True) for b, o in zip(bags, outs)]
             summaries = [f.result() for f in futures]
     else:
-        summaries = [_one(b, o, job, True, False) for b, o in zip(bags, outs)]
+        summaries = [_one(b, o, job, True, False, len(bags) > 1) for b, o in zip(bags, outs)]
     for s in summaries:
         print(format_summary(s))
     if len(bags) > 1:

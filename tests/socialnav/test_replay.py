@@ -179,3 +179,19 @@ def test_goal_option_overrides_the_recording(tmp_path, model):
     )
     assert all(np.allclose(g, [7.0, -2.0]) for g in seen) and len(seen) == 3
     assert not math.isnan(seen[0][0])
+
+
+def test_several_recordings_in_parallel(tmp_path, monkeypatch, capsys):
+    import socialnav.replay as rp
+
+    monkeypatch.setattr(rp, "make_detector", lambda *a, **k: NoPeople())
+    a = write_recording(tmp_path / "a", "mcap", n=3)
+    b = write_recording(tmp_path / "b.bag", "ros1", n=3)
+    out = tmp_path / "out"
+    job = rp.ReplayJob(out=out)
+    summaries = rp.run_replays([a, b], job, jobs=1)
+    assert [s["frames"]["processed"] for s in summaries] == [3, 3]
+    assert sorted(p.name for p in out.iterdir()) == ["a", "b.bag", "summary.json"]
+    assert (out / "a" / "tracks.jsonl").is_file() and (out / "b.bag" / "bag").is_dir()
+    assert "a: 3 of 3 frames processed" in capsys.readouterr().out
+    assert rp._rrd_path(tmp_path / "x.rrd", a, True).name == "x-a.rrd"
