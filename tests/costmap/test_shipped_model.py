@@ -22,10 +22,9 @@ def test_shipped_weights_are_the_default_and_documented(model):
     assert "'seed': 0" in model.meta["config"]
 
 
-# Golden floors on the first 100 scenes of each set. The shipped weights score 98 / 99 / 94 there
-# (costmap/MODEL.md); the mixed set is still below the 97 % the project aims for, so its floor
-# guards the measured level until a better model replaces it.
-FLOORS = {"queue": 97.0, "groups": 97.0, "mixed": 93.0}
+# Golden floors on the first 100 scenes of each set: the shipped weights score 100 / 98 / 99
+# there (costmap/MODEL.md); the issue asks for at least 97 % on each.
+FLOORS = {"queue": 97.0, "groups": 97.0, "mixed": 97.0}
 
 
 @pytest.mark.parametrize("name", ["queue", "groups", "mixed"])
