@@ -47,7 +47,7 @@ __all__ = [
     "write_sample",
 ]
 
-SAMPLE_VERSION = 2  # bump when the recording changes (the demo's cache is keyed by it)
+SAMPLE_VERSION = 3  # bump when the recording changes (the demo's cache is keyed by it)
 GROUND_TRUTH_TOPIC = "/ground_truth/people"
 LEG_RADIUS = 0.15  # legs at scan height, one cylinder per person [m]
 BODY_DEPTH = 0.15  # the front of the body is this much nearer than its centre [m]

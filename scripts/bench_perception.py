@@ -42,6 +42,16 @@ def iou(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return inter / (area(a)[:, None] + area(b)[None, :] - inter)
 
 
+_IN_VIEW: dict[int, np.ndarray] = {}
+
+
+def in_view(world: SampleWorld, ns: int) -> np.ndarray:
+    """``world.fully_in_view`` (a full render), computed once per frame for all detectors."""
+    if ns not in _IN_VIEW:
+        _IN_VIEW[ns] = world.fully_in_view(ns)
+    return _IN_VIEW[ns]
+
+
 def evaluate(bag: Path, detector, every: int, world: SampleWorld) -> dict[str, float]:
     truth = read_ground_truth(bag)
     found = total = 0
@@ -60,7 +70,7 @@ def evaluate(bag: Path, detector, every: int, world: SampleWorld) -> dict[str, f
             times.append(time.perf_counter() - t0)
             gt = truth[ns][:, :2]
             cam_xy = pose.translation[:2]
-            want = world.fully_in_view(ns) & (np.linalg.norm(gt - cam_xy, axis=1) <= MAX_RANGE)
+            want = in_view(world, ns) & (np.linalg.norm(gt - cam_xy, axis=1) <= MAX_RANGE)
             frames += 1
             xy = np.array([o.xy for o in obs]).reshape(-1, 2)
             d = np.linalg.norm(xy[:, None] - gt[None], axis=2)
