@@ -3,8 +3,9 @@ same weights (faster on a CPU).
 
 An export is made on first use into a user cache folder keyed by the weights' sha256, the
 backend and the input size (``$SOCIALNAV_CACHE`` or ``~/.cache/socialnav``), with a message; later
-runs load it from there. Exported models run through ultralytics too, so pre- and
-post-processing (letterbox, NMS) are identical and only the network's runtime differs.
+runs load it from there. The exported network runs in its own runtime with ultralytics'
+pre- and post-processing done here (letterbox with grey padding, person scores, NMS), without
+ultralytics' predictor and its per-call overhead.
 """
 
 from __future__ import annotations
@@ -82,9 +83,7 @@ class ExportedDetector:
         self.backend, self.conf, self.iou = backend, conf, iou
         self.shape = _input_shape(imgsz)
         self.path = self._export(src, progress)
-        from ultralytics import YOLO
-
-        self._model = YOLO(str(self.path), task="detect")
+        self._run = self._openvino() if backend == "openvino" else self._onnxruntime()
 
     def _export(self, src: Path, progress: bool) -> Path:
         h, w = self.shape
@@ -112,20 +111,69 @@ class ExportedDetector:
         tmp.rename(folder)
         return target
 
+    def _openvino(self):
+        import openvino as ov
+
+        core = ov.Core()
+        xml = next(self.path.glob("*.xml"))
+        compiled = core.compile_model(core.read_model(xml), "CPU", {"PERFORMANCE_HINT": "LATENCY"})
+        request = compiled.create_infer_request()
+        out = compiled.outputs[0]
+
+        def run(x: np.ndarray) -> np.ndarray:
+            return request.infer({0: x})[out]
+
+        return run
+
+    def _onnxruntime(self):
+        import onnxruntime as ort
+
+        session = ort.InferenceSession(str(self.path), providers=["CPUExecutionProvider"])
+        name = session.get_inputs()[0].name
+        return lambda x: session.run(None, {name: x})[0]
+
+    def _letterbox(self, rgb: np.ndarray) -> tuple[np.ndarray, float, tuple[float, float]]:
+        """The image scaled into the input size, padded with grey (as ultralytics does)."""
+        import cv2
+
+        h, w = rgb.shape[:2]
+        H, W = self.shape
+        r = min(H / h, W / w)
+        nh, nw = round(h * r), round(w * r)
+        img = (
+            rgb if (nh, nw) == (h, w) else cv2.resize(rgb, (nw, nh), interpolation=cv2.INTER_LINEAR)
+        )
+        top, left = (H - nh) // 2, (W - nw) // 2
+        canvas = np.full((H, W, 3), 114, np.uint8)
+        canvas[top : top + nh, left : left + nw] = img
+        x = np.ascontiguousarray(canvas.transpose(2, 0, 1)[None], dtype=np.float32) / 255.0
+        return x, r, (left, top)
+
     def detect(self, rgb: np.ndarray) -> Detections:
-        bgr = np.ascontiguousarray(np.asarray(rgb)[..., ::-1])
-        result = self._model.predict(
-            bgr,
-            conf=self.conf,
-            iou=self.iou,
-            imgsz=list(self.shape),
-            classes=[PERSON],
-            device="cpu",
-            verbose=False,
-        )[0]
-        if result.boxes is None or len(result.boxes) == 0:
+        """Letterbox, run the exported network, keep persons, non-maximum suppression."""
+        import cv2
+
+        x, r, (left, top) = self._letterbox(np.asarray(rgb))
+        pred = self._run(x)[0]  # (4 + 80, anchors): cx, cy, w, h, class scores
+        scores = pred[4 + PERSON]
+        keep = scores >= self.conf
+        if not np.any(keep):
             return Detections.empty()
-        return Detections(result.boxes.xyxy.numpy(), result.boxes.conf.numpy())
+        cx, cy, bw, bh = pred[:4, keep]
+        boxes = np.stack([cx - bw / 2, cy - bh / 2, cx + bw / 2, cy + bh / 2], axis=1)
+        scores = scores[keep]
+        # NMS as ultralytics does it: class-wise IoU suppression, best first
+        idx = cv2.dnn.NMSBoxes(
+            np.column_stack([boxes[:, :2], boxes[:, 2:] - boxes[:, :2]]).tolist(),
+            scores.tolist(),
+            self.conf,
+            self.iou,
+        )
+        idx = np.asarray(idx, dtype=int).reshape(-1)
+        boxes = (boxes[idx] - [left, top, left, top]) / r
+        h, w = np.asarray(rgb).shape[:2]
+        boxes = np.clip(boxes, 0, [w, h, w, h])
+        return Detections(boxes, scores[idx])
 
 
 def make_backend(
