@@ -47,7 +47,7 @@ __all__ = [
     "write_sample",
 ]
 
-SAMPLE_VERSION = 3  # bump when the recording changes (the demo's cache is keyed by it)
+SAMPLE_VERSION = 4  # bump when the recording changes (the demo's cache is keyed by it)
 GROUND_TRUTH_TOPIC = "/ground_truth/people"
 LEG_RADIUS = 0.15  # legs at scan height, one cylinder per person [m]
 BODY_DEPTH = 0.15  # the front of the body is this much nearer than its centre [m]
@@ -201,14 +201,14 @@ class SampleWorld:
             people.append(_Person(_still(tuple(p)), rng.uniform(1.62, 1.85), len(people), "queue"))
         # group of three talking, left of the robot's final position, clear of the queue's
         # entrance; the member nearest the robot's final heading walks away at 20 s
-        centre = np.array([5.2, 3.0])
+        centre = np.array([5.4, 4.0])
         for k, ang in enumerate((200.0, 320.0, 80.0)):
             xy = centre + 0.62 * np.array(
                 [math.cos(math.radians(ang)), math.sin(math.radians(ang))]
             )
-            path = _walk(tuple(xy), (0.2, 4.3), 20.0, 0.9) if k == 0 else _still(tuple(xy))
+            path = _walk(tuple(xy), (9.5, 4.2), 20.0, 0.9) if k == 1 else _still(tuple(xy))
             people.append(
-                _Person(path, rng.uniform(1.62, 1.85), len(people), "leaver" if k == 0 else "group")
+                _Person(path, rng.uniform(1.62, 1.85), len(people), "leaver" if k == 1 else "group")
             )
         # passer-by walking across the room in front of the robot
         people.append(
