@@ -109,6 +109,30 @@ class _Tracked:
     seen_cov: np.ndarray | None = None
 
 
+def _update_batch(filters: list[KalmanFilter], obs: list[PersonObservation]) -> None:
+    """``KalmanFilter.update(z, R)`` of each filter with its observation, in one batched step.
+
+    The same equations as filterpy's (H = [I 0], Joseph-form covariance), written back into the
+    filters (``x``, ``P``, ``x_post``, ``P_post``); a test checks it against filterpy.
+    """
+    if not filters:
+        return
+    X = np.array([f.x for f in filters])  # (n, 4)
+    P = np.array([f.P for f in filters])  # (n, 4, 4)
+    Z = np.array([o.xy for o in obs])
+    R = np.array([o.cov for o in obs])
+    PHt = P[:, :, :2]  # P Hᵀ
+    S = P[:, :2, :2] + R
+    K = PHt @ np.linalg.inv(S)  # (n, 4, 2)
+    X = X + (K @ (Z - X[:, :2])[:, :, None])[:, :, 0]
+    I_KH = np.broadcast_to(np.eye(4), P.shape).copy()
+    I_KH[:, :, :2] -= K
+    P = I_KH @ P @ I_KH.transpose(0, 2, 1) + K @ R @ K.transpose(0, 2, 1)
+    for f, x, p in zip(filters, X, P):
+        f.x, f.P = x, p
+        f.x_post, f.P_post = x.copy(), p.copy()
+
+
 class Tracker:
     """Turns observations and scans into tracks; call ``update`` once per frame, in time order."""
 
@@ -215,15 +239,14 @@ class Tracker:
             rows, cols = linear_sum_assignment(np.where(ok, nll, big))
             assigned = {int(r): int(c) for r, c in zip(rows, cols) if ok[r, c]}
         for i, t in enumerate(self._tracks):
-            j = assigned.get(i)
-            if j is None:
+            if i not in assigned:
                 t.hits.append(False)
                 t.misses += 1
-                continue
-            o = obs[j]
+        hit = [(self._tracks[i], obs[j]) for i, j in assigned.items()]
+        _update_batch([t.kf for t, _ in hit], [o for _, o in hit])
+        for t, _ in hit:
             if t.state == MEMORY:  # seen again: back to life from where it was remembered
                 t.state = CONFIRMED
-            t.kf.update(o.xy, R=o.cov)
             t.hits.append(True)
             t.misses = 0
             t.last_seen_ns = stamp_ns

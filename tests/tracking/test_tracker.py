@@ -223,3 +223,33 @@ def test_a_memory_beside_a_seen_track_is_merged_into_the_older_id():
     # … confirmed next to the memory: one person, who keeps the older id
     assert [(t.id, t.state) for t in tracks] == [(track.id, CONFIRMED)]
     np.testing.assert_allclose(tracks[0].xy, [3.3, 0.0], atol=0.05)
+
+
+def test_batched_update_equals_filterpy():
+    from filterpy.kalman import KalmanFilter
+
+    from tracking.tracker import _update_batch
+
+    rng = np.random.default_rng(3)
+    mine, ref, obs_list = [], [], []
+    for _ in range(4):
+        x = rng.normal(size=4)
+        A = rng.normal(size=(4, 4))
+        P = A @ A.T + np.eye(4)
+        pair = []
+        for _ in range(2):
+            kf = KalmanFilter(dim_x=4, dim_z=2)
+            kf.x, kf.P = x.copy(), P.copy()
+            kf.H = np.array([[1.0, 0, 0, 0], [0, 1.0, 0, 0]])
+            pair.append(kf)
+        B = rng.normal(size=(2, 2))
+        o = PersonObservation(0, rng.normal(size=2), B @ B.T + np.eye(2) * 0.1)
+        mine.append(pair[0])
+        ref.append(pair[1])
+        obs_list.append(o)
+    _update_batch(mine, obs_list)
+    for kf, o in zip(ref, obs_list):
+        kf.update(o.xy, R=o.cov)
+    for a, b in zip(mine, ref):
+        np.testing.assert_allclose(a.x, b.x, rtol=1e-10, atol=1e-12)
+        np.testing.assert_allclose(a.P, b.P, rtol=1e-10, atol=1e-12)
