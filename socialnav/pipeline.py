@@ -293,8 +293,9 @@ def replay_recording(
                                 costmap.to_occupancy_values(),
                             )
                             bag.write_people(stamp, world, people)
-                            tracks_file.write(_track_line(stamp, world, tracks) + "\n")
                         counts["costmaps"] += 1
+                    with stages("write"):
+                        tracks_file.write(_track_line(stamp, world, tracks) + "\n")
                     if sink is not None:
                         sink(
                             FrameResult(

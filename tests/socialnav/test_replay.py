@@ -82,6 +82,8 @@ def test_every_n_frames_and_no_goal(tmp_path, model, capsys):
         [bag], tmp_path / "out", NoPeople(), model, ReplayConfig(every=3), progress=False
     )
     assert s["frames"]["costmaps"] == 2
+    # tracks.jsonl still has a line for every processed frame
+    assert len((tmp_path / "out" / "tracks.jsonl").read_text().splitlines()) == 6
     # the goal arrives after the first frames: said once
     assert capsys.readouterr().err.count("no goal yet") == 1
 
