@@ -200,6 +200,9 @@ def main() -> None:
     from socialnav.demo import sample_recording
     from socialnav.sample import person_sprites
 
+    # timed first: after a replay, the detector's and torch's thread pools keep spinning for a
+    # while and would be timed too
+    update_ms = bench_update()
     bag = args.bag or sample_recording()
     world = SampleWorld(person_sprites())
     with tempfile.TemporaryDirectory() as tmp:
@@ -214,7 +217,7 @@ def main() -> None:
         res = evaluate(bag, out / "tracks.jsonl", world)
     for k, v in res.items():
         print(f"{k}: {v}")
-    print(f"update time with 20 people: {bench_update():.3f} ms (median)")
+    print(f"update time with 20 people: {update_ms:.3f} ms (median)")
 
 
 if __name__ == "__main__":
