@@ -17,7 +17,7 @@
 from __future__ import annotations
 
 from collections import Counter
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -85,10 +85,14 @@ def box_depth(
     torso region's centre row), or None with too few valid pixels.
 
     ``depth`` is (H, W) float [m] with NaN (or 0) where invalid; the box may reach past the
-    image border (it is clipped). Pixels inside ``occluders`` (boxes (k, 4) of people standing
-    in front) are left out, so a person partly hidden by a nearer one gets their own depth.
+    image border (it is clipped; a box cut by the left or right border is searched across its
+    whole width, and the person's column is taken from their pixels). Pixels inside
+    ``occluders`` (boxes (k, 4) of people standing in front) are left out, so a person partly
+    hidden by a nearer one gets their own depth.
     """
-    r0, r1, c0, c1 = _region(box, depth.shape, cfg)
+    w = depth.shape[1]
+    cut = bool(box[0] <= 1 or box[2] >= w - 1)  # part of the person is outside the image
+    r0, r1, c0, c1 = _region(box, depth.shape, replace(cfg, region_x=(0.0, 1.0)) if cut else cfg)
     patch = np.asarray(depth[r0:r1, c0:c1], dtype=np.float64)
     valid = np.isfinite(patch) & (patch > 0)
     for ox1, oy1, ox2, oy2 in np.asarray(occluders if occluders is not None else []).reshape(-1, 4):
@@ -104,6 +108,9 @@ def box_depth(
         return None
     x1, y1, x2, y2 = (float(b) for b in box)
     u = 0.5 * (x1 + x2)  # the box is centred on the person; the region is its torso
+    if cut:  # the box is not centred on a person cut by the border: use where they are
+        cols = np.nonzero(valid)[1][fg]
+        u = float(np.median(cols)) + c0
     v = y1 + 0.5 * (cfg.region_y[0] + cfg.region_y[1]) * (y2 - y1)
     return float(np.median(d[fg])), (u, v)
 

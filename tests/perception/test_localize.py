@@ -96,8 +96,9 @@ def test_box_without_valid_depth_is_rejected_and_counted():
 def test_box_touching_the_image_border():
     box = np.array([-40.0, 100.0, 30.0, 470.0])  # half outside on the left
     (o,), _ = localize(0, flat_depth(2.0), CAM, level_camera(), box[None], [1.0], NO_BODY)
-    # the depth comes from the visible part of the region; the position from the box's centre
-    np.testing.assert_allclose(o.xy, [2.0, -2.0 * (-5.0 - 320.0) / 500.0], atol=1e-6)
+    # cut by the border: searched across the visible width (columns 0..29), the person's
+    # column is the median of their pixels, 14.5 — not the box's centre outside the image
+    np.testing.assert_allclose(o.xy, [2.0, -2.0 * (14.5 - 320.0) / 500.0], atol=1e-6)
 
 
 def test_covariance_grows_with_range_and_lies_along_the_ray():
