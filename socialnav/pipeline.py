@@ -28,7 +28,7 @@ from typing import Any
 import numpy as np
 
 from bags.reader import Recording, SensorFrame, SyncConfig
-from bags.writer import OutputBag
+from bags.writer import OutputBag, publish, staging_dir
 from calib.calibfile import Calibration, read_calibration
 from calib.errors import CalibError, TfLookupError
 from calib.records import Scan
@@ -39,7 +39,7 @@ from perception.detector import Detections, Detector
 from perception.localize import LocalizeConfig, localize
 from tracking.tracker import CONFIRMED, MEMORY, Track, Tracker, TrackerConfig, TrackingError
 
-__all__ = ["FrameResult", "ReplayConfig", "Stages", "replay_recording"]
+__all__ = ["FrameResult", "ReplayConfig", "ReplayError", "Stages", "replay_recording"]
 
 STAGES = ("decode", "pose", "detect", "localise", "track", "grid", "network", "write")
 
@@ -120,15 +120,18 @@ class _Warnings:
         self.counts[reason] += 1
 
 
-def _static_pose(cfg: ReplayConfig, rec: Recording) -> Calibration | None:
-    """The camera pose from ``--calib`` (a file, or the floor estimate of the first frames)."""
-    if cfg.calib is None:
+def _calibration_file(cfg: ReplayConfig) -> Calibration | None:
+    """``--calib FILE`` (read before the recording, since it may carry the intrinsics)."""
+    if cfg.calib is None or cfg.calib == "auto":
         return None
-    if cfg.calib != "auto":
-        try:
-            return read_calibration(cfg.calib)
-        except (OSError, CalibError) as err:
-            raise ReplayError(str(err)) from err
+    try:
+        return read_calibration(cfg.calib)
+    except (OSError, CalibError) as err:
+        raise ReplayError(str(err)) from err
+
+
+def _floor_calibration(cfg: ReplayConfig, rec: Recording) -> Calibration:
+    """``--calib auto``: the camera pose from the floor in the first frames."""
     from socialnav.calibrate import calibrate
 
     try:
@@ -157,13 +160,6 @@ def _track_line(stamp_ns: int, frame_id: str, tracks: list[Track]) -> str:
             ],
         }
     )
-
-
-def _remove(path: Path) -> None:
-    if path.is_dir():
-        shutil.rmtree(path, ignore_errors=True)
-    elif path.exists():
-        path.unlink()
 
 
 def replay_recording(
@@ -196,8 +192,9 @@ def replay_recording(
         if out.resolve() == src or src in out.resolve().parents:
             msg = f"refusing to write {out} into the input recording {p}"
             raise ReplayError(msg)
-    tmp = out.with_name(f".{out.name}.partial")
-    _remove(tmp)
+    stage = staging_dir(out)
+    shutil.rmtree(stage, ignore_errors=True)
+    tmp = stage / out.name
     tmp.mkdir(parents=True)
     name = paths[0].name
     warn = _Warnings(name, quiet)
@@ -209,8 +206,13 @@ def replay_recording(
     told_no_goal = False
     t_start = time.perf_counter()
     try:
-        with Recording(paths, profile=cfg.profile, topics=cfg.topics, sync=cfg.sync) as rec:
-            calibration = _static_pose(cfg, rec)
+        calibration = _calibration_file(cfg)
+        camera = calibration.camera if calibration is not None else None
+        with Recording(
+            paths, profile=cfg.profile, topics=cfg.topics, sync=cfg.sync, camera=camera
+        ) as rec:
+            if cfg.calib == "auto":
+                calibration = _floor_calibration(cfg, rec)
             world = cfg.robot_frame if calibration is not None else cfg.world_frame
             bar = tqdm(desc=name, unit="frame", disable=not progress, leave=True)
             with (
@@ -342,10 +344,9 @@ def replay_recording(
         }
         (tmp / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
     except BaseException:
-        _remove(tmp)
+        shutil.rmtree(stage, ignore_errors=True)
         raise
-    _remove(out)
-    tmp.rename(out)
+    publish(stage, out)
     return summary
 
 

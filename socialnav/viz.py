@@ -86,7 +86,6 @@ class RerunSink:
         self.rec.send_blueprint(blueprint())
         self.rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
         self.frames = 0
-        self._planned = 0
 
     def __call__(self, r: FrameResult) -> None:
         rr, rec = self.rr, self.rec
@@ -221,7 +220,6 @@ class RerunSink:
             if path is not None:
                 pts = np.column_stack([path + r.robot_xy, np.full(len(path), 0.05)])
                 rec.log("world/path", rr.LineStrips3D([pts], colors=(0, 200, 0), radii=0.03))
-                self._planned += 1
 
     def close(self) -> None:
         """Flush and move the recording into place."""

@@ -103,9 +103,21 @@ def test_calibration_file_replaces_tf(tmp_path, model):
     calib.write_text(
         "robot_frame: base_footprint\ncamera_frame: cam_optical\n"
         "camera_pose:\n  xyz: [0.0, 0.0, 1.0]\n  rpy_deg: [0.0, 0.0, 0.0]\n"
+        "intrinsics:\n  width: 8\n  height: 6\n  K: [12.0, 0, 4, 0, 12.0, 3, 0, 0, 1]\n"
+        "  D: []\n  distortion_model: plumb_bob\n"
     )
     cfg = ReplayConfig(calib=str(calib), localize=LocalizeConfig(min_valid=4))
-    s = replay_recording([bag], tmp_path / "out", OnePerson(), model, cfg, progress=False)
+    seen = []
+    s = replay_recording(
+        [bag],
+        tmp_path / "out",
+        OnePerson(),
+        model,
+        cfg,
+        progress=False,
+        sink=lambda r: seen.append(r.frame.rgbd.camera.K[0, 0]),
+    )
+    assert seen == [12.0] * 4  # the file's intrinsics, not the recording's (10)
     assert s["frames"]["processed"] == 4 and s["camera_pose"] == "calibration"
     assert s["world_frame"] == "base_footprint"
 
