@@ -15,6 +15,7 @@ import os
 import shutil
 import sys
 import warnings
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -23,7 +24,7 @@ from perception.detector import PERSON, Detections, UltralyticsDetector, offline
 from perception.errors import WeightsError
 from perception.weights import default_weights, sha256_of
 
-__all__ = ["BACKENDS", "ExportedDetector", "cache_dir", "make_backend"]
+__all__ = ["BACKENDS", "ExportedDetector", "cache_dir", "letterbox_params", "make_backend"]
 
 BACKENDS = ("pytorch", "openvino", "onnx")
 _NEEDS = {"openvino": ("openvino",), "onnx": ("onnxruntime", "onnx")}
@@ -41,19 +42,34 @@ def available(backend: str) -> bool:
     return all(importlib.util.find_spec(m) is not None for m in _NEEDS.get(backend, ()))
 
 
-def _input_shape(imgsz: int) -> tuple[int, int]:
-    """(height, width) of the network input for 4:3 camera images with long side ``imgsz``."""
-    h = round(imgsz * 3 / 4 / 32) * 32
-    return (h, imgsz)
+def letterbox_params(
+    shape: tuple[int, int], imgsz: int, stride: int = 32
+) -> tuple[float, tuple[int, int], tuple[int, int], tuple[int, int]]:
+    """Ultralytics' minimum-rectangle letterbox of an image of ``shape`` (h, w) for ``imgsz``.
+
+    Returns:
+        the scale, the scaled size (h, w), the padding before it (top, left) and the input size
+        (h, w): the scaled image padded on both sides up to the next multiple of ``stride``.
+    """
+    h, w = shape
+    r = min(imgsz / h, imgsz / w)
+    nh, nw = max(round(h * r), 1), max(round(w * r), 1)
+    dh, dw = ((imgsz - nh) % stride) / 2, ((imgsz - nw) % stride) / 2
+    top, left = round(dh - 0.1), round(dw - 0.1)
+    return r, (nh, nw), (top, left), (nh + top + round(dh + 0.1), nw + left + round(dw + 0.1))
 
 
 class ExportedDetector:
-    """YOLOv8 exported to ``backend`` (``openvino`` or ``onnx``) for a fixed 4:3 input size.
+    """YOLOv8 exported to ``backend`` (``openvino`` or ``onnx``) with dynamic input size.
+
+    Each image is letterboxed to the smallest stride-32 rectangle around its scaled size, as
+    ultralytics' predictor does, so boxes match the PyTorch backend for any aspect ratio; the
+    OpenVINO network is compiled once per input shape (a camera has one).
 
     Args:
         backend: ``openvino`` or ``onnx``.
         weights: the ``.pt`` file to export; default: the verified ``yolov8n.pt``.
-        imgsz: long side of the input (the short side is 3/4 of it, for 640×480 cameras).
+        imgsz: long side of the network input.
         conf, iou: detection thresholds.
         progress: print a message while exporting.
     """
@@ -75,27 +91,29 @@ class ExportedDetector:
             need = " ".join(_NEEDS[backend])
             msg = f"the {backend} backend needs: pip install {need}"
             raise WeightsError(msg)
+        if imgsz <= 0 or imgsz % 32:
+            msg = f"image size must be a positive multiple of 32, not {imgsz}"
+            raise ValueError(msg)
         offline_ultralytics()
         src = Path(weights) if weights is not None else default_weights()
         if not src.is_file():
             msg = f"detector weights {src} do not exist"
             raise WeightsError(msg)
-        self.backend, self.conf, self.iou = backend, conf, iou
-        self.shape = _input_shape(imgsz)
+        self.backend, self.imgsz, self.conf, self.iou = backend, imgsz, conf, iou
         self.path = self._export(src, progress)
-        self._run = self._openvino() if backend == "openvino" else self._onnxruntime()
+        self._runs: dict[tuple[int, int], Callable[[np.ndarray], np.ndarray]] = {}
+        if backend == "onnx":
+            import onnxruntime as ort
+
+            self._session = ort.InferenceSession(str(self.path), providers=["CPUExecutionProvider"])
 
     def _export(self, src: Path, progress: bool) -> Path:
-        h, w = self.shape
-        folder = cache_dir() / f"{src.stem}-{sha256_of(src)[:16]}-{self.backend}-{h}x{w}"
+        folder = cache_dir() / f"{src.stem}-{sha256_of(src)[:16]}-{self.backend}-dynamic"
         target = folder / f"{src.stem}{_SUFFIX[self.backend]}"
         if target.exists():
             return target
         if progress:
-            print(
-                f"exporting {src.name} to {self.backend} at {w}×{h} (once) into {folder} …",
-                file=sys.stderr,
-            )
+            print(f"exporting {src.name} to {self.backend} (once) into {folder} …", file=sys.stderr)
         tmp = folder.with_name(folder.name + ".partial")
         shutil.rmtree(tmp, ignore_errors=True)
         tmp.mkdir(parents=True)
@@ -105,45 +123,40 @@ class ExportedDetector:
         fmt = "openvino" if self.backend == "openvino" else "onnx"
         with warnings.catch_warnings():  # torch.jit tracing warnings, harmless for export
             warnings.simplefilter("ignore")
-            YOLO(str(tmp / src.name)).export(format=fmt, imgsz=[h, w], dynamic=False, verbose=False)
+            YOLO(str(tmp / src.name)).export(
+                format=fmt, imgsz=self.imgsz, dynamic=True, verbose=False
+            )
         (tmp / src.name).unlink()
         shutil.rmtree(folder, ignore_errors=True)
         tmp.rename(folder)
         return target
 
-    def _openvino(self):
-        import openvino as ov
+    def _runner(self, shape: tuple[int, int]) -> Callable[[np.ndarray], np.ndarray]:
+        """The network for inputs of ``shape`` (h, w): OpenVINO compiled for it, or ONNX."""
+        run = self._runs.get(shape)
+        if run is not None:
+            return run
+        if self.backend == "onnx":
+            name = self._session.get_inputs()[0].name
+            run = lambda x: self._session.run(None, {name: x})[0]  # noqa: E731
+        else:
+            import openvino as ov
 
-        core = ov.Core()
-        xml = next(self.path.glob("*.xml"))
-        compiled = core.compile_model(core.read_model(xml), "CPU", {"PERFORMANCE_HINT": "LATENCY"})
-        request = compiled.create_infer_request()
-        out = compiled.outputs[0]
-
-        def run(x: np.ndarray) -> np.ndarray:
-            return request.infer({0: x})[out]
-
+            core = ov.Core()
+            model = core.read_model(next(self.path.glob("*.xml")))
+            model.reshape([1, 3, *shape])
+            compiled = core.compile_model(model, "CPU", {"PERFORMANCE_HINT": "LATENCY"})
+            request, out = compiled.create_infer_request(), compiled.outputs[0]
+            run = lambda x: request.infer({0: x})[out]  # noqa: E731
+        self._runs[shape] = run
         return run
 
-    def _onnxruntime(self):
-        import onnxruntime as ort
-
-        session = ort.InferenceSession(str(self.path), providers=["CPUExecutionProvider"])
-        name = session.get_inputs()[0].name
-        return lambda x: session.run(None, {name: x})[0]
-
-    def _letterbox(self, rgb: np.ndarray) -> tuple[np.ndarray, float, tuple[float, float]]:
-        """The image scaled into the input size, padded with grey (as ultralytics does)."""
+    def _letterbox(self, rgb: np.ndarray) -> tuple[np.ndarray, float, tuple[int, int]]:
+        """The image scaled and padded with grey (as ultralytics does); scale and (left, top)."""
         import cv2
 
-        h, w = rgb.shape[:2]
-        H, W = self.shape
-        r = min(H / h, W / w)
-        nh, nw = round(h * r), round(w * r)
-        img = (
-            rgb if (nh, nw) == (h, w) else cv2.resize(rgb, (nw, nh), interpolation=cv2.INTER_LINEAR)
-        )
-        top, left = (H - nh) // 2, (W - nw) // 2
+        r, (nh, nw), (top, left), (H, W) = letterbox_params(rgb.shape[:2], self.imgsz)
+        img = rgb if (nh, nw) == rgb.shape[:2] else cv2.resize(rgb, (nw, nh))
         canvas = np.full((H, W, 3), 114, np.uint8)
         canvas[top : top + nh, left : left + nw] = img
         x = np.ascontiguousarray(canvas.transpose(2, 0, 1)[None], dtype=np.float32) / 255.0
@@ -154,7 +167,7 @@ class ExportedDetector:
         import cv2
 
         x, r, (left, top) = self._letterbox(np.asarray(rgb))
-        pred = self._run(x)[0]  # (4 + 80, anchors): cx, cy, w, h, class scores
+        pred = self._runner(x.shape[2:])(x)[0]  # (4 + 80, anchors): cx, cy, w, h, class scores
         scores = pred[4 + PERSON]
         keep = scores >= self.conf
         if not np.any(keep):

@@ -2,7 +2,7 @@ import cv2
 import numpy as np
 import pytest
 
-from perception.backends import ExportedDetector, make_backend
+from perception.backends import ExportedDetector, letterbox_params, make_backend
 from perception.detector import Detections, UltralyticsDetector
 from perception.errors import WeightsError
 from perception.weights import YOLOV8N_SHA256, default_weights, sha256_of
@@ -50,17 +50,29 @@ def test_detections_record_validates():
     assert len(Detections.empty()) == 0
 
 
-def test_openvino_export_matches_pytorch(export_cache, pytorch, sample_bag):
+def test_letterbox_is_ultralytics_minimum_rectangle():
+    # 640×480 at 320: scale 1/2 → 240×320, padded 8 px above and below to 256×320
+    assert letterbox_params((480, 640), 320) == (0.5, (240, 320), (8, 0), (256, 320))
+    # bus.jpg (810 wide, 1080 high) at 320: 320×240, padded 8 px left and right to 320×256
+    r, size, pad, shape = letterbox_params((1080, 810), 320)
+    assert (size, pad, shape) == ((320, 240), (0, 8), (320, 256)) and r == pytest.approx(320 / 1080)
+    # zidane.jpg (1280×720) at 640: 360×640, padded 12 px above and below to 384×640
+    assert letterbox_params((720, 1280), 640) == (0.5, (360, 640), (12, 0), (384, 640))
+
+
+@pytest.mark.parametrize("imgsz", [640, 320])
+def test_openvino_export_matches_pytorch(export_cache, sample_bag, imgsz):
     from bags.reader import Recording
 
-    ov = make_backend("openvino", conf=0.25)
+    pytorch = UltralyticsDetector(conf=0.25, imgsz=imgsz)
+    ov = make_backend("openvino", conf=0.25, imgsz=imgsz)
     assert isinstance(ov, ExportedDetector)
     assert export_cache in ov.path.parents  # exported into the user cache, keyed by the hash
     assert YOLOV8N_SHA256[:16] in str(ov.path)
     with Recording([sample_bag]) as rec:
         frames = [f.rgbd.rgb for k, f in enumerate(rec.frames()) if k % 40 == 20]
     compared = 0
-    for img in [_rgb("bus.jpg"), _rgb("zidane.jpg"), *frames]:
+    for img in [_rgb("bus.jpg"), _rgb("zidane.jpg"), *frames]:  # 3:4, 16:9 and 4:3 images
         a, b = pytorch.detect(img), ov.detect(img)
         strong = a.boxes[a.scores >= 0.5]
         if len(strong) == 0:
@@ -69,5 +81,5 @@ def test_openvino_export_matches_pytorch(export_cache, pytorch, sample_bag):
         assert iou(strong, b.boxes).max(axis=1).min() >= 0.9
         compared += 1
     assert compared >= 5
-    # a second detector reuses the export
-    assert make_backend("openvino").path == ov.path
+    # one export serves every image size, and a second detector reuses it
+    assert make_backend("openvino", imgsz=320 if imgsz == 640 else 640).path == ov.path
