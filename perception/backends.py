@@ -20,11 +20,24 @@ from pathlib import Path
 
 import numpy as np
 
-from perception.detector import PERSON, Detections, UltralyticsDetector, offline_ultralytics
+from perception.detector import (
+    PERSON,
+    Detections,
+    Detector,
+    UltralyticsDetector,
+    offline_ultralytics,
+)
 from perception.errors import WeightsError
 from perception.weights import default_weights, sha256_of
 
-__all__ = ["BACKENDS", "ExportedDetector", "cache_dir", "letterbox_params", "make_backend"]
+__all__ = [
+    "BACKENDS",
+    "AlternatingDetector",
+    "ExportedDetector",
+    "cache_dir",
+    "letterbox_params",
+    "make_backend",
+]
 
 BACKENDS = ("pytorch", "openvino", "onnx")
 _NEEDS = {"openvino": ("openvino",), "onnx": ("onnxruntime", "onnx")}
@@ -189,14 +202,54 @@ class ExportedDetector:
         return Detections(boxes, scores[idx])
 
 
+class AlternatingDetector:
+    """Detection on every frame at two image sizes: ``full`` on every ``every``-th image (the
+    first included), ``fast`` on the others.
+
+    The small size finds near people at a fraction of the cost; the full size, now and then,
+    finds the far ones, whom the tracker carries in between: the fast passes say that they
+    reach only ``fast_reach`` metres (``Detections.reach``).
+
+    Args:
+        full, fast: the detectors.
+        every: the full one runs on every ``every``-th frame.
+        fast_reach: range [m] within which ``fast`` finds people reliably (at 320 px, 100 %
+            recall within 6 m on the sample recording: scripts/bench_perception.py).
+    """
+
+    def __init__(self, full: Detector, fast: Detector, every: int, fast_reach: float = 6.0) -> None:
+        if every < 1:
+            msg = f"the full image size must come every N ≥ 1 frames, not {every}"
+            raise ValueError(msg)
+        self.full, self.fast, self.every, self.fast_reach = full, fast, every, fast_reach
+        self._count = 0
+
+    def detect(self, rgb: np.ndarray) -> Detections:
+        k, self._count = self._count, self._count + 1
+        if k % self.every == 0:
+            return self.full.detect(rgb)
+        det = self.fast.detect(rgb)
+        return Detections(det.boxes, det.scores, min(det.reach, self.fast_reach))
+
+
 def make_backend(
     backend: str = "auto",
     weights: str | Path | None = None,
     *,
     imgsz: int = 640,
     conf: float = 0.25,
-) -> UltralyticsDetector | ExportedDetector:
-    """A detector: ``pytorch``, ``openvino``, ``onnx``, or ``auto`` (the fastest installed)."""
+    fast_imgsz: int | None = None,
+    full_every: int = 1,
+) -> Detector:
+    """A detector: ``pytorch``, ``openvino``, ``onnx``, or ``auto`` (the fastest installed); with
+    ``fast_imgsz`` and ``full_every`` > 1, an ``AlternatingDetector`` that runs ``imgsz`` on
+    every ``full_every``-th frame and ``fast_imgsz`` on the others."""
+    if fast_imgsz is not None and full_every > 1:
+        return AlternatingDetector(
+            make_backend(backend, weights, imgsz=imgsz, conf=conf),
+            make_backend(backend, weights, imgsz=fast_imgsz, conf=conf),
+            full_every,
+        )
     if backend == "auto":
         backend = next(b for b in PREFERENCE if b == "pytorch" or available(b))
     if backend == "pytorch":

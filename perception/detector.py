@@ -28,10 +28,13 @@ class Detections:
     Attributes:
         boxes: (n, 4) float32 boxes (x1, y1, x2, y2) [px].
         scores: (n,) float32 confidences in [0, 1].
+        reach: range from the camera [m] within which this pass finds people reliably (a pass
+            at a small image size misses far people: the tracker does not count them missed).
     """
 
     boxes: np.ndarray
     scores: np.ndarray
+    reach: float = float("inf")
 
     def __post_init__(self) -> None:
         boxes = np.asarray(self.boxes, dtype=np.float32).reshape(-1, 4)

@@ -48,6 +48,8 @@ class LocalizeConfig:
         body_sigma: the body's own extent in the floor position [m].
         occluder_margin: a box whose bottom is this much lower [px] stands in front (its
             pixels are left out of the depth of the boxes behind it).
+        duplicate_iou: a lower box whose horizontal extent overlaps this much (IoU) and whose
+            top is within 10 % of the height is the same person's, not an occluder.
     """
 
     region_x: tuple[float, float] = (0.3, 0.7)
@@ -62,6 +64,7 @@ class LocalizeConfig:
     box_sigma: float = 0.05
     body_sigma: float = 0.05
     occluder_margin: float = 8.0
+    duplicate_iou: float = 0.8
 
 
 def _region(box: np.ndarray, shape: tuple[int, int], cfg: LocalizeConfig) -> tuple[int, ...]:
@@ -115,6 +118,18 @@ def box_depth(
     return float(np.median(d[fg])), (u, v)
 
 
+def _occluders(box: np.ndarray, others: np.ndarray, cfg: LocalizeConfig) -> np.ndarray:
+    """The boxes of people standing in front of ``box``: their feet are lower in the image
+    (nearer on the floor). A box with the same sides and top is a second, longer box of the
+    same person (NMS keeps both when their IoU is low), not someone in front."""
+    front = others[others[:, 3] > box[3] + cfg.occluder_margin]
+    h = box[3] - box[1]
+    overlap = np.minimum(front[:, 2], box[2]) - np.maximum(front[:, 0], box[0])
+    span = np.maximum(front[:, 2], box[2]) - np.minimum(front[:, 0], box[0])
+    same = (overlap >= cfg.duplicate_iou * span) & (np.abs(front[:, 1] - box[1]) <= 0.1 * h)
+    return front[~same]
+
+
 def _floor_xy(
     cam: CameraModel, world_from_optical: Transform, uvz: np.ndarray, body_radius: float
 ) -> np.ndarray:
@@ -149,9 +164,7 @@ def localize(
     rejected: Counter[str] = Counter()
     boxes = np.asarray(boxes, dtype=np.float64).reshape(-1, 4)
     for i, (box, score) in enumerate(zip(boxes, np.asarray(scores).reshape(-1))):
-        # people standing in front: their feet are lower in the image (nearer on the floor)
-        front = np.delete(boxes, i, axis=0)
-        front = front[front[:, 3] > box[3] + cfg.occluder_margin]
+        front = _occluders(box, np.delete(boxes, i, axis=0), cfg)
         found = box_depth(depth, box, cfg, front)
         if found is None:
             rejected[TOO_FEW_DEPTH] += 1

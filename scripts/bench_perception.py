@@ -116,6 +116,7 @@ def main() -> None:
     p.add_argument("--backend", nargs="+", default=["pytorch", "openvino"])
     p.add_argument("--imgsz", nargs="+", type=int, default=[640, 320])
     p.add_argument("--every", type=int, default=1, help="use every N-th frame")
+    p.add_argument("--conf", type=float, default=0.25, help="detector confidence threshold")
     args = p.parse_args()
     bag = args.bag or sample_recording()
     world = SampleWorld(person_sprites())
@@ -124,7 +125,7 @@ def main() -> None:
     header = None
     for backend in args.backend:
         for imgsz in args.imgsz:
-            det = make_backend(backend, imgsz=imgsz, conf=0.4)
+            det = make_backend(backend, imgsz=imgsz, conf=args.conf)
             detectors[backend, imgsz] = det
             res = evaluate(bag, det, args.every, world)
             if header is None:

@@ -6,8 +6,10 @@ and does memory stay flat?
 1. **Queue joining**: from the first frame where every queued person is tracked (seen or
    remembered), each processed frame's cost map is planned on from the robot to the goal and the
    path is judged by the costmap evaluation's criteria against the *true* people.
-2. **Throughput**: processed frames per second with detection on every frame, against a baseline
-   pipeline that calls ultralytics' PyTorch predict on every frame (same run, same frames).
+2. **Throughput**: processed frames per second with detection on every frame (by default at 640
+   every ``FULL_EVERY`` frames and at 320 between; ``--full-every 1``: always 640), against a
+   baseline pipeline that calls ultralytics' PyTorch predict at 640 on every frame (same run,
+   same frames).
 3. **Memory**: the sample replayed ``--repeat`` times in one process; peak RSS after each.
 """
 
@@ -27,7 +29,7 @@ from costmap.model import load_model
 from costmap.scenes import Scene
 from socialnav.demo import sample_recording
 from socialnav.pipeline import FrameResult, replay_recording
-from socialnav.replay import make_detector
+from socialnav.replay import FULL_EVERY, make_detector
 from socialnav.sample import person_sprites
 
 MATCH = 0.6
@@ -73,7 +75,7 @@ class Baseline:
     def __init__(self) -> None:
         from perception.detector import UltralyticsDetector
 
-        self.det = UltralyticsDetector(conf=0.4)
+        self.det = UltralyticsDetector(conf=0.25)
 
     def detect(self, rgb):
         return self.det.detect(rgb)
@@ -84,11 +86,20 @@ def main() -> None:
     p.add_argument("--bag", type=Path, help="sample recording (default: the demo's cached one)")
     p.add_argument("--repeat", type=int, default=10, help="replays for the memory check")
     p.add_argument("--baseline-frames", type=int, default=60, help="frames for the baseline")
+    p.add_argument("--imgsz", type=int, default=640, help="detector image size")
+    p.add_argument("--fast-imgsz", type=int, default=320, help="image size between full ones")
+    p.add_argument(
+        "--full-every", type=int, default=None, help="full size every N frames (default: replay's)"
+    )
+    p.add_argument("--skip-memory", action="store_true", help="leave out the memory check")
     args = p.parse_args()
     bag = args.bag or sample_recording()
     world = SampleWorld(person_sprites())
     model = load_model()
-    detector = make_detector()
+    every = FULL_EVERY if args.full_every is None else args.full_every
+    detector = make_detector(imgsz=args.imgsz, fast_imgsz=args.fast_imgsz, full_every=every)
+    between = f", {args.fast_imgsz} between, full size every {every} frames" if every > 1 else ""
+    print(f"detector: imgsz {args.imgsz}{between}")
     results: list[FrameResult] = []
     with tempfile.TemporaryDirectory() as tmp:
         s = replay_recording(
@@ -115,7 +126,7 @@ def main() -> None:
             f"predict) {base['fps']} frames/s: {fast['fps'] / base['fps']:.2f}×"
         )
         peaks = []
-        for i in range(args.repeat):
+        for i in range(0 if args.skip_memory else args.repeat):
             t0 = time.perf_counter()
             replay_recording(
                 [bag], Path(tmp) / f"m{i}", detector, model, progress=False, force=True
@@ -125,7 +136,10 @@ def main() -> None:
                 f"replay {i + 1}/{args.repeat}: {time.perf_counter() - t0:.1f} s, "
                 f"peak RSS {peaks[-1]:.0f} MiB"
             )
-    print(f"peak RSS after 1 replay {peaks[0]:.0f} MiB, after {args.repeat}: {peaks[-1]:.0f} MiB")
+    if peaks:
+        print(
+            f"peak RSS after 1 replay {peaks[0]:.0f} MiB, after {len(peaks)}: {peaks[-1]:.0f} MiB"
+        )
 
 
 if __name__ == "__main__":

@@ -10,6 +10,8 @@ import time
 from collections.abc import Sequence
 from pathlib import Path
 
+from socialnav.replay import FULL_EVERY
+
 __all__ = ["main"]
 
 
@@ -183,7 +185,10 @@ def _cmd_replay(args: argparse.Namespace) -> int:
         backend=args.detector,
         imgsz=args.imgsz,
         conf=args.conf,
+        fast_imgsz=args.fast_imgsz,
+        full_every=args.full_every,
         model=args.model,
+        pair_tolerance_ms=args.pair_tolerance,
     )
     try:
         summaries = run_replays(bags, job, jobs=args.jobs)
@@ -277,8 +282,28 @@ def _parser() -> argparse.ArgumentParser:
         help="detector backend (default: the fastest installed)",
     )
     r.add_argument("--imgsz", type=int, default=640, help="detector image size (default: 640)")
-    r.add_argument("--conf", type=float, default=0.4, help="detector confidence (default: 0.4)")
+    r.add_argument(
+        "--fast-imgsz",
+        type=int,
+        default=320,
+        help="detector image size between full-size frames (default: 320)",
+    )
+    r.add_argument(
+        "--full-every",
+        type=int,
+        default=FULL_EVERY,
+        metavar="N",
+        help=f"detect at --imgsz every N frames, at --fast-imgsz between (default: {FULL_EVERY};"
+        " 1: always)",
+    )
+    r.add_argument("--conf", type=float, default=0.25, help="detector confidence (default: 0.25)")
     r.add_argument("--model", help="social cost model weights (default: the shipped model)")
+    r.add_argument(
+        "--pair-tolerance",
+        type=float,
+        metavar="MS",
+        help="largest colour-depth stamp difference of a frame [ms] (default: 16.7)",
+    )
     r.add_argument("--force", action="store_true", help="replace existing outputs")
     r.set_defaults(func=_cmd_replay)
 

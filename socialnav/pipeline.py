@@ -15,6 +15,7 @@ skipped and counted with their reason; a warning is printed once per reason.
 from __future__ import annotations
 
 import json
+import math
 import shutil
 import sys
 import time
@@ -204,6 +205,7 @@ def replay_recording(
     rejected: Counter[str] = Counter()
     ids: set[int] = set()
     told_no_goal = False
+    had_goal = False
     t_start = time.perf_counter()
     try:
         calibration = _calibration_file(cfg)
@@ -252,6 +254,9 @@ def replay_recording(
                                 obs,
                                 frame.scan if scan_pose is not None else None,
                                 scan_pose,
+                                None
+                                if math.isinf(det.reach)
+                                else (world_from_camera.translation[:2], det.reach),
                             )
                         except TrackingError as err:
                             warn(str(err).split(":")[0])
@@ -261,6 +266,7 @@ def replay_recording(
                     counts["observations"] += len(obs)
                     ids.update(t.id for t in tracks if t.state != "tentative")
                     goal = _goal(rec, frame, cfg, world)
+                    had_goal = had_goal or goal is not None
                     if goal is None and not told_no_goal and not quiet:
                         told_no_goal = True
                         print(
@@ -337,7 +343,9 @@ def replay_recording(
             "boxes_rejected": dict(rejected),
             "tracks": len(ids),
             "memories_cleared_by_lidar": len(tracker.cleared),
-            "goal": "given" if cfg.goal_xy else "from the recording",
+            "goal": "given"
+            if cfg.goal_xy
+            else ("from the recording" if had_goal else "none (no queue can be recognised)"),
             "seconds": {k: round(stages.seconds[k], 4) for k in STAGES},
             "wall_seconds": round(wall, 3),
             "fps": round(counts["processed"] / wall, 2) if wall > 0 else 0.0,

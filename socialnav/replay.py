@@ -5,13 +5,20 @@ from __future__ import annotations
 import json
 import sys
 from concurrent.futures import ProcessPoolExecutor
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
 from bags.errors import BagError
 
-__all__ = ["ReplayJob", "format_summary", "make_detector", "run_replays"]
+__all__ = ["FULL_EVERY", "ReplayJob", "format_summary", "make_detector", "run_replays"]
+
+
+#: The detector runs at the full image size every this many frames, at the fast size between.
+#: 1 (always full size) by default: with 6, scripts/bench_replay.py measures 16.5 instead of
+#: 8.7 frames/s and the same queue joining, but scripts/bench_tracking.py 10 id switches
+#: (duplicate tracks of the farthest people) instead of 0.
+FULL_EVERY = 1
 
 
 @dataclass(frozen=True)
@@ -29,15 +36,27 @@ class ReplayJob:
     force: bool = False
     backend: str = "auto"
     imgsz: int = 640
-    conf: float = 0.4
+    conf: float = 0.25
+    fast_imgsz: int = 320
+    full_every: int = FULL_EVERY
     model: str | None = None
+    pair_tolerance_ms: float | None = None
 
 
-def make_detector(backend: str = "auto", imgsz: int = 640, conf: float = 0.4) -> Any:
-    """The person detector for ``backend`` (``auto``: the fastest one installed)."""
+def make_detector(
+    backend: str = "auto",
+    imgsz: int = 640,
+    conf: float = 0.25,
+    fast_imgsz: int = 320,
+    full_every: int = FULL_EVERY,
+) -> Any:
+    """The person detector for ``backend`` (``auto``: the fastest one installed); with
+    ``full_every`` > 1 it runs ``imgsz`` every ``full_every`` frames and ``fast_imgsz`` between."""
     from perception.backends import make_backend
 
-    return make_backend(backend, imgsz=imgsz, conf=conf)
+    return make_backend(
+        backend, imgsz=imgsz, conf=conf, fast_imgsz=fast_imgsz, full_every=full_every
+    )
 
 
 def _rrd_path(rerun: Path, bag: Path, several: bool) -> Path:
@@ -61,10 +80,13 @@ def _one(
         world_frame=job.world_frame,
         every=job.every,
     )
+    if job.pair_tolerance_ms is not None:
+        ns = round(job.pair_tolerance_ms * 1e6)
+        cfg = replace(cfg, sync=replace(cfg.sync, pair_tolerance_ns=ns))
     sink = None
     rrd = None
     try:
-        detector = make_detector(job.backend, job.imgsz, job.conf)
+        detector = make_detector(job.backend, job.imgsz, job.conf, job.fast_imgsz, job.full_every)
         model = load_model(job.model)
         if job.rerun is not None:
             from socialnav.viz import RerunSink

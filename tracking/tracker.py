@@ -6,8 +6,9 @@ Mahalanobis distance, gated by a chi-square quantile.
 
 Life cycle: a new observation starts a **tentative** track; ``confirm_hits`` hits within the last
 ``confirm_window`` frames make it **confirmed**; a tentative track missed ``tentative_misses``
-frames in a row dies. A confirmed track unseen for ``memory_after`` seconds becomes a **memory**:
-it goes back to where it was last seen, with zero velocity, and stays there (its position
+frames in a row dies. A confirmed track unseen for ``memory_after`` seconds (and missed at least
+once by a detection pass that reaches it) becomes a **memory**: it goes back to where it was last
+seen, with zero velocity, and stays there (its position
 uncertainty grows by ``memory_growth``, so a person who moved a little while hidden is still
 re-associated and keeps their id). Only the lidar removes a memory: when a scan sees its spot
 free (``tracking.clearing``). ``max_memory_age`` (off by default) is the only other way out; the
@@ -207,6 +208,7 @@ class Tracker:
         observations: Sequence[PersonObservation] = (),
         scan: Scan | None = None,
         world_from_laser: Transform | None = None,
+        reach: tuple[np.ndarray, float] | None = None,
     ) -> list[Track]:
         """Advance to ``stamp_ns``, assign ``observations``, clear memories the scan sees free.
 
@@ -215,6 +217,8 @@ class Tracker:
             observations: people seen in this frame (world frame).
             scan: the scan nearest in time, or None.
             world_from_laser: pose of the scanner at the scan's stamp (needed with ``scan``).
+            reach: (camera position (2,), range [m]) when this frame's detector finds people
+                reliably only that near: unmatched tracks farther away are not counted missed.
 
         Returns:
             Every live track after the update (tentative ones included).
@@ -240,6 +244,8 @@ class Tracker:
             assigned = {int(r): int(c) for r, c in zip(rows, cols) if ok[r, c]}
         for i, t in enumerate(self._tracks):
             if i not in assigned:
+                if reach is not None and np.linalg.norm(t.kf.x[:2] - reach[0]) > reach[1]:
+                    continue  # out of this detector's reach: neither a hit nor a miss
                 t.hits.append(False)
                 t.misses += 1
         hit = [(self._tracks[i], obs[j]) for i, j in assigned.items()]
@@ -267,7 +273,11 @@ class Tracker:
                     t.state = CONFIRMED
                 elif t.misses >= cfg.tentative_misses:
                     continue
-            if t.state == CONFIRMED and (stamp_ns - t.last_seen_ns) / SEC >= cfg.memory_after:
+            if (
+                t.state == CONFIRMED
+                and t.misses > 0  # missed by a detector that could see it, not just unseen
+                and (stamp_ns - t.last_seen_ns) / SEC >= cfg.memory_after
+            ):
                 t.state = MEMORY
                 t.kf.x = t.seen_x.copy()
                 t.kf.x[2:] = 0.0

@@ -2,7 +2,12 @@ import cv2
 import numpy as np
 import pytest
 
-from perception.backends import ExportedDetector, letterbox_params, make_backend
+from perception.backends import (
+    AlternatingDetector,
+    ExportedDetector,
+    letterbox_params,
+    make_backend,
+)
 from perception.detector import Detections, UltralyticsDetector
 from perception.errors import WeightsError
 from perception.weights import YOLOV8N_SHA256, default_weights, sha256_of
@@ -83,3 +88,26 @@ def test_openvino_export_matches_pytorch(export_cache, sample_bag, imgsz):
     assert compared >= 5
     # one export serves every image size, and a second detector reuses it
     assert make_backend("openvino", imgsz=320 if imgsz == 640 else 640).path == ov.path
+
+
+class _Fixed:
+    def __init__(self, n):
+        self.n, self.calls = n, 0
+
+    def detect(self, rgb):
+        self.calls += 1
+        return Detections(np.tile([0.0, 0.0, 1.0, 1.0], (self.n, 1)), np.full(self.n, 0.5))
+
+
+def test_alternating_detector_runs_the_full_size_every_nth_frame():
+    full, fast = _Fixed(2), _Fixed(1)
+    det = AlternatingDetector(full, fast, every=3)
+    counts = [len(det.detect(np.zeros((4, 4, 3), np.uint8))) for _ in range(7)]
+    assert counts == [2, 1, 1, 2, 1, 1, 2]  # frames 0, 3 and 6 at the full size
+    assert (full.calls, fast.calls) == (3, 4)
+    with pytest.raises(ValueError, match="every N ≥ 1 frames, not 0"):
+        AlternatingDetector(full, fast, every=0)
+    # make_backend builds one only when asked to alternate
+    assert isinstance(make_backend("pytorch"), UltralyticsDetector)
+    both = make_backend("pytorch", imgsz=640, fast_imgsz=320, full_every=2)
+    assert isinstance(both, AlternatingDetector) and both.fast.imgsz == 320

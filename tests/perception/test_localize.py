@@ -142,3 +142,19 @@ def test_person_partly_behind_a_nearer_one_gets_their_own_depth():
     # without the other box the nearer person's depth wins
     z, _ = box_depth(depth, behind)
     assert z == pytest.approx(2.0)
+
+
+def test_a_second_longer_box_of_the_same_person_is_not_an_occluder():
+    # NMS can keep two boxes of one person (torso only, and down to the feet): the longer one
+    # has the lower bottom but must not hide the shorter one's pixels
+    depth = flat_depth(4.0)
+    short = np.array([300.0, 200.0, 340.0, 280.0])
+    long_ = np.array([300.0, 200.0, 341.0, 340.0])
+    obs, rejected = localize(0, depth, CAM, level_camera(), np.stack([short, long_]), [0.5, 0.4])
+    assert not rejected and len(obs) == 2
+    np.testing.assert_allclose(obs[0].xy, obs[1].xy, atol=0.01)
+    # a nearer person's box overlapping only part of the width still hides its pixels
+    depth[:, 290:318] = 2.0  # covers 6 of the 16 columns of the short box's torso region
+    near = np.array([290.0, 150.0, 318.0, 400.0])
+    (far, close), _ = localize(0, depth, CAM, level_camera(), np.stack([short, near]), [0.5, 0.9])
+    assert np.hypot(*far.xy) > 3.9 and np.hypot(*close.xy) < 2.2

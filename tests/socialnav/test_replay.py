@@ -2,6 +2,7 @@
 
 import json
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -209,3 +210,28 @@ def test_several_recordings_in_parallel(tmp_path, monkeypatch, capsys):
     assert (out / "a" / "tracks.jsonl").is_file() and (out / "b.bag" / "bag").is_dir()
     assert "a: 3 of 3 frames processed" in capsys.readouterr().out
     assert rp._rrd_path(tmp_path / "x.rrd", a, True).name == "x-a.rrd"
+
+
+def test_real_hsr_recording_with_a_calibration_file(tmp_path, capsys):
+    # a real ROS 1 bag without TF: the camera pose from a calibration file; its colour and
+    # depth images are 0.28 s apart, so they pair only with a wider tolerance
+    from tests.realdata import REAL
+
+    bag = REAL / "hero_rgbd_person_2019-05-03-12-42-30.bag"
+    if not bag.is_file():
+        pytest.skip("shared/data/real not present")
+    calib = str(Path(__file__).parents[1] / "data" / "hsr_head.yaml")
+    assert main(["replay", str(bag), "--calib", calib, "--out", str(tmp_path / "a")]) == 0
+    summary = json.loads((tmp_path / "a" / "summary.json").read_text())
+    assert summary["frames"]["processed"] == 0
+    assert summary["skipped"] == {"no depth image within the pairing tolerance": 1}
+    out = tmp_path / "b"
+    args = ["replay", str(bag), "--calib", calib, "--pair-tolerance", "400", "--out", str(out)]
+    assert main(args) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["frames"]["processed"] == 1 and summary["camera_pose"] == "calibration"
+    assert summary["goal"] == "none (no queue can be recognised)"
+    (line,) = (out / "tracks.jsonl").read_text().splitlines()
+    ranges = [math.hypot(t["x"], t["y"]) for t in json.loads(line)["tracks"]]
+    # the person in front: torso depth 1.736 m (tests/data/hsr_people.json) + body radius
+    assert min(abs(r - (1.736 + 0.15)) for r in ranges) <= 0.20

@@ -11,7 +11,7 @@ from perception.localize import localize
 def test_real_detector_finds_the_people_in_view(sample_bag, sprites):
     world = SampleWorld(sprites)
     truth = read_ground_truth(sample_bag)
-    det = UltralyticsDetector(conf=0.4)
+    det = UltralyticsDetector(conf=0.25)
     checked = 0
     with Recording([sample_bag]) as rec:
         for k, f in enumerate(rec.frames()):

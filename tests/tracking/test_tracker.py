@@ -69,6 +69,39 @@ def test_confirmation_needs_three_hits_and_tentative_tracks_die():
     assert [t.id for t in tr.update(600 * MS, [obs(600 * MS, 1, 1), obs(600 * MS, 5, 5)])] == [1, 3]
 
 
+def test_frames_of_short_reach_do_not_count_far_people_missed():
+    # full-size detection every 3rd frame sees a far person (8 m) and a near one (2 m); the
+    # fast frames between reach 6 m and see only the near one
+    tr = Tracker()
+    reach = (np.zeros(2), 6.0)
+    for k in range(7):
+        ns = k * 100 * MS
+        seen = [obs(ns, 2, 0)] + ([obs(ns, 8, 0)] if k % 3 == 0 else [])
+        tracks = tr.update(ns, seen, reach=None if k % 3 == 0 else reach)
+        if k == 2:  # two fast frames without the far person: not dead, still tentative
+            assert [(t.id, t.state) for t in tracks] == [(1, CONFIRMED), (2, TENTATIVE)]
+    # three full-size hits confirm it
+    assert [(t.id, t.state) for t in tracks] == [(1, CONFIRMED), (2, CONFIRMED)]
+    # a second of fast frames without it: unseen, but never missed, so not a memory yet
+    for k in range(7, 17):
+        tracks = tr.update(k * 100 * MS, [obs(k * 100 * MS, 2, 0)], reach=reach)
+    assert [t.state for t in tracks] == [CONFIRMED, CONFIRMED]
+    # a full-size frame that misses it: unseen for over memory_after, it becomes a memory
+    tracks = tr.update(1700 * MS, [obs(1700 * MS, 2, 0)])
+    assert [t.state for t in tracks] == [CONFIRMED, MEMORY]
+    # without the reach, the same fast frames kill the far person's tentative track
+    tr = Tracker()
+    for k in range(3):
+        ns = k * 100 * MS
+        tracks = tr.update(ns, [obs(ns, 2, 0)] + ([obs(ns, 8, 0)] if k == 0 else []))
+    assert [t.id for t in tracks] == [1]
+    # a near person missed in a fast frame is counted missed
+    tr = Tracker()
+    tr.update(0, [obs(0, 2, 0)])
+    tr.update(100 * MS, [], reach=reach)
+    assert tr.update(200 * MS, [], reach=reach) == []
+
+
 def test_two_people_crossing_keep_their_ids():
     tr = Tracker()
     for k in range(41):
@@ -253,3 +286,4 @@ def test_batched_update_equals_filterpy():
     for a, b in zip(mine, ref):
         np.testing.assert_allclose(a.x, b.x, rtol=1e-10, atol=1e-12)
         np.testing.assert_allclose(a.P, b.P, rtol=1e-10, atol=1e-12)
+
