@@ -286,4 +286,3 @@ def test_batched_update_equals_filterpy():
     for a, b in zip(mine, ref):
         np.testing.assert_allclose(a.x, b.x, rtol=1e-10, atol=1e-12)
         np.testing.assert_allclose(a.P, b.P, rtol=1e-10, atol=1e-12)
-
