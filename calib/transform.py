@@ -120,7 +120,7 @@ class Transform:
 
     @classmethod
     def identity(cls) -> Transform:
-        return cls(np.eye(3), np.zeros(3))
+        return cls._trusted(np.eye(3), np.zeros(3))
 
     @classmethod
     def from_quat(cls, translation: np.ndarray, quat_xyzw: np.ndarray) -> Transform:
@@ -132,15 +132,24 @@ class Transform:
         """Rotation as a quaternion (x, y, z, w), w ≥ 0."""
         return matrix_to_quat(self.rotation)
 
+    @classmethod
+    def _trusted(cls, rotation: np.ndarray, translation: np.ndarray) -> Transform:
+        """A transform built from one known to be valid (composition, inverse, interpolation):
+        without the checks of the constructor, which cost most of a TF lookup."""
+        t = object.__new__(cls)
+        object.__setattr__(t, "rotation", rotation)
+        object.__setattr__(t, "translation", translation)
+        return t
+
     def __matmul__(self, other: Transform) -> Transform:
         """Composition: ``(a @ b).apply(p) == a.apply(b.apply(p))``."""
-        return Transform(
+        return Transform._trusted(
             self.rotation @ other.rotation, self.rotation @ other.translation + self.translation
         )
 
     def inverse(self) -> Transform:
         Rt = self.rotation.T
-        return Transform(Rt, -Rt @ self.translation)
+        return Transform._trusted(Rt, -Rt @ self.translation)
 
     def apply(self, points: np.ndarray) -> np.ndarray:
         """Transform points (n, 3) or a single point (3,) [m]."""
@@ -158,4 +167,4 @@ class Transform:
     def interpolate(a: Transform, b: Transform, t: float) -> Transform:
         """Linear in translation, slerp in rotation; t = 0 gives a, t = 1 gives b."""
         q = slerp(a.quat, b.quat, t)
-        return Transform(quat_to_matrix(q), (1 - t) * a.translation + t * b.translation)
+        return Transform._trusted(quat_to_matrix(q), (1 - t) * a.translation + t * b.translation)

@@ -105,9 +105,16 @@ def evaluate(bag: Path, tracks_file: Path, world: SampleWorld) -> dict[str, obje
         "same id throughout": bool(before) and all(h == before[-1] for h in held),
         "max error m": max(err_hidden) if err_hidden else float("nan"),
     }
+    # people fully in view at some time but never confirmed (their lost frames count from then)
+    never = [
+        f"{i} ({roles[i]})"
+        for i in range(n)
+        if first_seen[i] is None and any(in_view[s][i] for s in stamps)
+    ]
     return {
         "id switches": sum(switches.values()),
         "frames lost": sum(lost.values()),
+        "never tracked": never,
         "per person (role, switches, lost)": [(roles[i], switches[i], lost[i]) for i in range(n)],
         "confirmed RMSE m": rmse,
         "occlusion": occlusion,

@@ -96,6 +96,7 @@ def _cmd_train(args: argparse.Namespace) -> int:
         lr=args.lr,
         seed=args.seed,
         workers=args.workers,
+        views=args.views,
         pos_weight=args.pos_weight,
         goal_weight=args.goal_weight,
         mouth_weight=args.mouth_weight,
@@ -324,6 +325,14 @@ def _parser() -> argparse.ArgumentParser:
     t.add_argument("--seed", type=int, default=0)
     t.add_argument("--workers", type=int, default=1, help="data-generating processes")
     t.add_argument("--threads", type=int, default=2, help="torch threads for training")
+    t.add_argument(
+        "--views",
+        type=int,
+        default=2,
+        choices=range(1, 9),
+        metavar="1..8",
+        help="dihedral views taken from each generated scene (default: 2)",
+    )
     t.add_argument("--pos-weight", type=float, default=1.5, help="loss weight of obstacle cells")
     t.add_argument("--goal-weight", type=float, default=2.0, help="extra weight near the goal")
     t.add_argument(

@@ -14,11 +14,11 @@ from bags.errors import BagError
 __all__ = ["FULL_EVERY", "ReplayJob", "format_summary", "make_detector", "run_replays"]
 
 
-#: The detector runs at the full image size every this many frames, at the fast size between.
-#: 1 (always full size) by default: with 6, scripts/bench_replay.py measures 16.5 instead of
-#: 8.7 frames/s and the same queue joining, but scripts/bench_tracking.py 10 id switches
-#: (duplicate tracks of the farthest people) instead of 0.
-FULL_EVERY = 1
+#: The detector runs at the full image size every this many frames, at the fast size between
+#: (scripts/bench_replay.py: 15.6 instead of 8.7 frames/s, the queue joined on 97.9 % of frames;
+#: scripts/bench_tracking.py: 0 id switches, 0 frames lost, as at full size on every frame; with
+#: 6 the farthest queued person is never confirmed).
+FULL_EVERY = 4
 
 
 @dataclass(frozen=True)

@@ -81,6 +81,8 @@ class TrackerConfig:
         min_separation: two people cannot stand closer than this [m]: a memory that close to
             a track seen in this frame is the same person, and the two are merged (the older
             id survives with the seen track's state).
+        duplicate_radius: a tentative track this close to a confirmed one [m] is a second
+            detection of that person (two boxes of one person), and is dropped.
         clearing: when the lidar sees a memory's spot free.
     """
 
@@ -95,6 +97,7 @@ class TrackerConfig:
     memory_max_var: float = 0.09
     max_memory_age: float | None = None
     min_separation: float = 0.4
+    duplicate_radius: float = 0.25
     clearing: ClearingConfig = ClearingConfig()
 
 
@@ -218,7 +221,8 @@ class Tracker:
             scan: the scan nearest in time, or None.
             world_from_laser: pose of the scanner at the scan's stamp (needed with ``scan``).
             reach: (camera position (2,), range [m]) when this frame's detector finds people
-                reliably only that near: unmatched tracks farther away are not counted missed.
+                reliably only that near: unmatched tracks farther away are not counted missed,
+                and observations farther away are not used.
 
         Returns:
             Every live track after the update (tentative ones included).
@@ -233,6 +237,8 @@ class Tracker:
         self._stamp_ns = stamp_ns
         self._predict(dt)
         obs = list(observations)
+        if reach is not None:  # beyond its reach the detector is unreliable: not used
+            obs = [o for o in obs if np.linalg.norm(o.xy - reach[0]) <= reach[1]]
         assigned: dict[int, int] = {}
         if self._tracks and obs:
             # gate on the Mahalanobis distance, assign by likelihood (d² + ln det S): an
@@ -308,6 +314,13 @@ class Tracker:
                 else:
                     gone.add(m.id)
                 break
+        # a new track on top of a person already tracked is a second detection of them
+        known = [t for t in tracks if t.state == CONFIRMED and t.id not in gone]
+        for t in tracks:
+            if t.state == TENTATIVE and any(
+                np.linalg.norm(t.kf.x[:2] - k.kf.x[:2]) < self.cfg.duplicate_radius for k in known
+            ):
+                gone.add(t.id)
         return [t for t in tracks if t.id not in gone]
 
     def _clear(self, scan: Scan, world_from_laser: Transform) -> None:

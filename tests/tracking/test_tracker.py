@@ -89,6 +89,9 @@ def test_frames_of_short_reach_do_not_count_far_people_missed():
     # a full-size frame that misses it: unseen for over memory_after, it becomes a memory
     tracks = tr.update(1700 * MS, [obs(1700 * MS, 2, 0)])
     assert [t.state for t in tracks] == [CONFIRMED, MEMORY]
+    # a fast frame's observation beyond its reach is not used: it starts no track
+    tracks = tr.update(1800 * MS, [obs(1800 * MS, 2, 0), obs(1800 * MS, 8, 3)], reach=reach)
+    assert [t.state for t in tracks] == [CONFIRMED, MEMORY]
     # without the reach, the same fast frames kill the far person's tentative track
     tr = Tracker()
     for k in range(3):
@@ -286,3 +289,19 @@ def test_batched_update_equals_filterpy():
     for a, b in zip(mine, ref):
         np.testing.assert_allclose(a.x, b.x, rtol=1e-10, atol=1e-12)
         np.testing.assert_allclose(a.P, b.P, rtol=1e-10, atol=1e-12)
+
+
+def test_a_second_detection_of_a_confirmed_person_starts_no_track():
+    tr = Tracker()
+    t = confirmed_at(tr, 5.0, 0.0)
+    # two boxes of the one person in a frame: the second observation, 0.2 m off, is dropped
+    for k in range(4):
+        ns = t + k * 100 * MS
+        tracks = tr.update(ns, [obs(ns, 5.0, 0.0), obs(ns, 5.2, 0.0)])
+    assert [(x.id, x.state) for x in tracks] == [(1, CONFIRMED)]
+    # someone 0.5 m away is a person of their own
+    for k in range(4, 8):
+        ns = t + k * 100 * MS
+        tracks = tr.update(ns, [obs(ns, 5.0, 0.0), obs(ns, 5.5, 0.0)])
+    assert [x.state for x in tracks] == [CONFIRMED, CONFIRMED] and tracks[0].id == 1
+    np.testing.assert_allclose(tracks[1].xy, [5.5, 0.0], atol=0.05)
