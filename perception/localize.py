@@ -41,6 +41,8 @@ class LocalizeConfig:
         min_valid: fewest valid depth pixels in the region.
         band: depths within [p − band[0], p + band[1]] of the ``percentile`` p form the person.
         percentile: which low percentile anchors the foreground cluster.
+        cut_percentile: the same for a box cut by the image border, whose region (its whole
+            width) may hold only a sliver of the person beside the background.
         min_depth, max_depth: the sensor's usable range [m].
         body_radius: from the front of the body to its centre [m].
         pixel_sigma: uncertainty of the region's centre [px], plus ``box_sigma`` × box width.
@@ -57,6 +59,7 @@ class LocalizeConfig:
     min_valid: int = 20
     band: tuple[float, float] = (0.25, 0.35)
     percentile: float = 20.0
+    cut_percentile: float = 5.0
     min_depth: float = 0.4
     max_depth: float = 8.0
     body_radius: float = 0.15
@@ -105,7 +108,7 @@ def box_depth(
     if np.count_nonzero(valid) < cfg.min_valid:
         return None
     d = patch[valid]
-    p = np.percentile(d, cfg.percentile)
+    p = np.percentile(d, cfg.cut_percentile if cut else cfg.percentile)
     fg = (d >= p - cfg.band[0]) & (d <= p + cfg.band[1])
     if np.count_nonzero(fg) < cfg.min_valid:
         return None

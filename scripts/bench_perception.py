@@ -1,11 +1,12 @@
 """Perception on the sample recording against its ground truth, and detector speed.
 
     .venv/bin/python scripts/bench_perception.py [--bag DIR] [--backend pytorch openvino]
-                                                 [--imgsz 640 320] [--every 1]
+                                                 [--imgsz 640 320] [--every 1] [--alternate 4]
 
 For each backend and image size: recall of the people fully in view within 6 m, floor-position
 error (median, 90th percentile), frames without ghosts (an observation > 0.5 m from every true
-person), and the median time of detection + localisation per frame. Then the boxes of the
+person), and the median time of detection + localisation per frame; with ``--alternate N`` also
+the replay's detector (the first size every N frames, the second between). Then the boxes of the
 exported backends against PyTorch's (IoU of boxes with score ≥ 0.5) on ultralytics' sample
 images and on recording frames.
 """
@@ -92,6 +93,7 @@ def evaluate(bag: Path, detector, every: int, world: SampleWorld) -> dict[str, f
         "error p90 m": float(np.percentile(e, 90)),
         "frames without ghosts %": 100.0 * (frames - ghost_frames) / max(frames, 1),
         "detect+localise median ms": 1000.0 * float(np.median(times[3:])),
+        "_times": times[3:],
     }
 
 
@@ -117,6 +119,12 @@ def main() -> None:
     p.add_argument("--imgsz", nargs="+", type=int, default=[640, 320])
     p.add_argument("--every", type=int, default=1, help="use every N-th frame")
     p.add_argument("--conf", type=float, default=0.25, help="detector confidence threshold")
+    p.add_argument(
+        "--alternate",
+        type=int,
+        metavar="N",
+        help="also the replay's detector: the first --imgsz every N frames, the second between",
+    )
     args = p.parse_args()
     bag = args.bag or sample_recording()
     world = SampleWorld(person_sprites())
@@ -128,10 +136,22 @@ def main() -> None:
             det = make_backend(backend, imgsz=imgsz, conf=args.conf)
             detectors[backend, imgsz] = det
             res = evaluate(bag, det, args.every, world)
+            res.pop("_times")
             if header is None:
                 header = "backend   imgsz  " + "  ".join(f"{k:>14}" for k in res)
                 print(header)
             print(f"{backend:9} {imgsz:5}  " + "  ".join(f"{v:14.3f}" for v in res.values()))
+    if args.alternate and len(args.imgsz) == 2:
+        full, fast = args.imgsz
+        for backend in args.backend:
+            det = make_backend(
+                backend, imgsz=full, conf=args.conf, fast_imgsz=fast, full_every=args.alternate
+            )
+            res = evaluate(bag, det, args.every, world)
+            mean = 1000.0 * float(np.mean(res.pop("_times")))
+            name = f"{full}/{fast}:{args.alternate}"
+            print(f"{backend:9} {name:5}  " + "  ".join(f"{v:14.3f}" for v in res.values()))
+            print(f"  (alternating: mean detect+localise {mean:.1f} ms per frame)")
     images = [
         cv2.cvtColor(cv2.imread(str(asset_path(n))), cv2.COLOR_BGR2RGB)
         for n in ("bus.jpg", "zidane.jpg")

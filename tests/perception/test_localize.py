@@ -158,3 +158,16 @@ def test_a_second_longer_box_of_the_same_person_is_not_an_occluder():
     near = np.array([290.0, 150.0, 318.0, 400.0])
     (far, close), _ = localize(0, depth, CAM, level_camera(), np.stack([short, near]), [0.5, 0.9])
     assert np.hypot(*far.xy) > 3.9 and np.hypot(*close.xy) < 2.2
+
+
+def test_a_sliver_of_a_person_at_the_border_is_placed_at_the_person_not_the_wall():
+    # a person almost out of view: 8 columns of them at 2.9 m beside a wall at 5 m fill a box
+    # cut by the left border; the wall is most of the box's pixels
+    depth = flat_depth(5.0)
+    depth[:, 0:8] = 2.9
+    box = np.array([0.0, 100.0, 60.0, 300.0])
+    (o,), rejected = localize(0, depth, CAM, level_camera(), box[None], [0.7], NO_BODY)
+    assert not rejected
+    assert o.xy[0] == pytest.approx(2.9, abs=0.01)  # forward: the person's depth
+    # their column, not the box's centre: u ≈ 3.5 px → 2.9 · (320 − 3.5) / 500 m to the left
+    assert o.xy[1] == pytest.approx(2.9 * (320 - 3.5) / 500, abs=0.02)
