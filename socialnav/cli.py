@@ -173,6 +173,17 @@ def _cmd_replay(args: argparse.Namespace) -> int:
             raise UserError(f"{b} is neither a ROS 1 .bag file nor a ROS 2 bag folder")
     if args.calib not in (None, "auto") and not Path(args.calib).is_file():
         raise UserError(f"calibration file not found: {args.calib}")
+    for name in ("imgsz", "fast_imgsz"):
+        size = getattr(args, name)
+        if size <= 0 or size % 32:
+            opt = "--" + name.replace("_", "-")
+            raise UserError(f"{opt} must be a positive multiple of 32, not {size}")
+    if args.full_every < 1:
+        raise UserError(f"--full-every must be 1 or more, not {args.full_every}")
+    if not 0.0 < args.conf < 1.0:
+        raise UserError(f"--conf must be between 0 and 1, not {args.conf:g}")
+    if args.pair_tolerance is not None and not args.pair_tolerance >= 0:
+        raise UserError(f"--pair-tolerance must be 0 ms or more, not {args.pair_tolerance:g}")
     job = ReplayJob(
         out=Path(args.out),
         profile=args.profile,

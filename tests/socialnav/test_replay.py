@@ -168,6 +168,11 @@ def test_truncated_bag_fails_cleanly(tmp_path, model):
         (["replay", "BAG", "--out", "o", "--goal", "1;2"], "--goal must be X,Y"),
         (["replay", "BAG", "--out", "o", "--topic", "rgb"], "--topic must be ROLE=/topic"),
         (["replay", "BAG", "--out", "o", "--calib", "none.yaml"], "calibration file not found"),
+        (["replay", "BAG", "--out", "o", "--imgsz", "100"], "--imgsz must be a positive multiple"),
+        (["replay", "BAG", "--out", "o", "--fast-imgsz", "0"], "--fast-imgsz must be a positive"),
+        (["replay", "BAG", "--out", "o", "--full-every", "0"], "--full-every must be 1 or more"),
+        (["replay", "BAG", "--out", "o", "--conf", "2"], "--conf must be between 0 and 1, not 2"),
+        (["replay", "BAG", "--out", "o", "--pair-tolerance", "-5"], "must be 0 ms or more"),
     ],
 )
 def test_cli_bad_input(tmp_path, capsys, monkeypatch, args, message):
