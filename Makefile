@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test lint eval bench clean ros1-reader
+.PHONY: demo test lint eval bench clean ros1
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PY) -m venv $(VENV)
@@ -18,17 +18,20 @@ $(STAMP): pyproject.toml
 demo: $(STAMP)
 	$(BIN)/socialnav demo --out out/demo
 
-test: $(STAMP) lint ros1-reader
+test: $(STAMP) lint ros1
 	$(BIN)/pytest -q
 
-# Debian's python3-rosbag (the original ROS 1 reader) checks that our ROS 1 bags open in ROS 1;
-# its test is skipped, with the reason, where it cannot be installed
-ros1-reader:
-	@/usr/bin/python3 -c 'import rosbag' 2>/dev/null \
+# Debian's ROS 1 packages: the original rosbag reader checks that our ROS 1 bags open in ROS 1,
+# and a real master (rosmaster) with rospy runs the live node's end-to-end test; those tests are
+# skipped, with the reason, where the packages cannot be installed
+ROS1_DEBS := python3-rosbag python3-rosmaster python3-rospy python3-sensor-msgs \
+	python3-nav-msgs python3-geometry-msgs python3-tf2-msgs
+ros1:
+	@/usr/bin/python3 -c 'import rosbag, rosmaster, rospy, nav_msgs.msg, tf2_msgs.msg' 2>/dev/null \
 		|| (command -v apt-get >/dev/null && [ "$$(id -u)" = 0 ] \
-			&& (apt-get install -y -q python3-rosbag >/dev/null \
-				|| (apt-get update -q >/dev/null && apt-get install -y -q python3-rosbag >/dev/null))) \
-		|| echo "note: python3-rosbag not installed; its test will be skipped"
+			&& (apt-get install -y -q $(ROS1_DEBS) >/dev/null \
+				|| (apt-get update -q >/dev/null && apt-get install -y -q $(ROS1_DEBS) >/dev/null))) \
+		|| echo "note: Debian's ROS 1 packages not installed; their tests will be skipped"
 
 lint: $(STAMP)
 	$(BIN)/ruff check .

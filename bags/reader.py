@@ -42,6 +42,8 @@ __all__ = [
     "SensorFrame",
     "SyncConfig",
     "TopicMap",
+    "decode_pair",
+    "feed_tf",
     "resolve_topics",
     "typestore_for",
 ]
@@ -344,11 +346,7 @@ class Recording:
             yield wanted[conn.topic], t, msg
 
     def _feed_tf(self, role: str, msg: Any) -> None:
-        for parent, child, stamp, tr in tf_to_transforms(msg):
-            try:
-                self.tf.set_transform(parent, child, stamp, tr, static=role == "tf_static")
-            except CalibError as err:
-                self.skipped[f"tf: {err}"] += 1
+        feed_tf(self.tf, msg, role == "tf_static", self.skipped)
 
     def scans(self) -> Iterator[Scan]:
         """Every scan in time order (TF is fed along the way)."""
@@ -397,7 +395,7 @@ class Recording:
                 if camera is None:
                     self.skipped["no camera_info before the image"] += 1
                     continue
-                frame = self._decode_pair(s, rgb_msg, near[1], camera)
+                frame = decode_pair(s, rgb_msg, near[1], camera, self.skipped)
                 if frame is None:
                     continue
                 last_stamp = s
@@ -434,24 +432,36 @@ class Recording:
             yield from ready(final=False)
         yield from ready(final=True)
 
-    def _decode_pair(
-        self, s: int, rgb_msg: Any, depth_msg: Any, camera: CameraModel
-    ) -> RgbdFrame | None:
+
+def feed_tf(tf: TfBuffer, msg: Any, static: bool, skipped: Counter[str]) -> None:
+    """Add a TFMessage's transforms to ``tf``; rejected ones are counted in ``skipped``."""
+    for parent, child, stamp, tr in tf_to_transforms(msg):
         try:
-            if hasattr(rgb_msg, "encoding"):
-                rgb = image_to_rgb(rgb_msg)
-            else:
-                rgb = compressed_image_to_rgb(rgb_msg)
-            if hasattr(depth_msg, "encoding"):
-                depth = depth_to_array(depth_msg)
-            else:
-                depth = compressed_depth_to_array(depth_msg)
-        except DecodeError as err:
-            self.skipped[f"image: {err}"] += 1
-            return None
-        if rgb.shape[:2] != depth.shape or rgb.shape[:2] != (camera.height, camera.width):
-            self.skipped["image sizes of rgb, depth and camera_info differ"] += 1
-            return None
-        if not camera.frame_id:
-            camera = replace(camera, frame_id=str(rgb_msg.header.frame_id).lstrip("/"))
-        return RgbdFrame(s, rgb, depth, camera)
+            tf.set_transform(parent, child, stamp, tr, static=static)
+        except CalibError as err:
+            skipped[f"tf: {err}"] += 1
+
+
+def decode_pair(
+    stamp: int, rgb_msg: Any, depth_msg: Any, camera: CameraModel, skipped: Counter[str]
+) -> RgbdFrame | None:
+    """An RgbdFrame from colour and depth messages (raw or compressed); None, with the reason
+    counted in ``skipped``, when they cannot be decoded or their sizes differ."""
+    try:
+        if hasattr(rgb_msg, "encoding"):
+            rgb = image_to_rgb(rgb_msg)
+        else:
+            rgb = compressed_image_to_rgb(rgb_msg)
+        if hasattr(depth_msg, "encoding"):
+            depth = depth_to_array(depth_msg)
+        else:
+            depth = compressed_depth_to_array(depth_msg)
+    except DecodeError as err:
+        skipped[f"image: {err}"] += 1
+        return None
+    if rgb.shape[:2] != depth.shape or rgb.shape[:2] != (camera.height, camera.width):
+        skipped["image sizes of rgb, depth and camera_info differ"] += 1
+        return None
+    if not camera.frame_id:
+        camera = replace(camera, frame_id=str(rgb_msg.header.frame_id).lstrip("/"))
+    return RgbdFrame(stamp, rgb, depth, camera)

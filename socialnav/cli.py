@@ -230,6 +230,30 @@ def _cmd_sample_bag(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_live(args: argparse.Namespace) -> int:
+    from socialnav.live import LiveError, read_params, run_ros1
+
+    if args.max_frames is not None and args.max_frames < 1:
+        raise UserError(f"--max-frames must be 1 or more, not {args.max_frames}")
+    try:
+        params = read_params(args.params)
+        if args.ros2:
+            raise LiveError(
+                "the ROS 2 node is not implemented yet; run --ros1, or record a bag and use "
+                "socialnav replay"
+            )
+        summary = run_ros1(params, max_frames=args.max_frames)
+    except LiveError as err:
+        raise UserError(str(err)) from err
+    f = summary["frames"]
+    print(
+        f"socialnav live: {f['processed']} frames processed, {f['costmaps']} cost maps published, "
+        f"{f['skipped']} skipped {summary['skipped'] or ''}, {summary['fps']} frames/s",
+        file=sys.stderr,
+    )
+    return 0
+
+
 def _cmd_demo(args: argparse.Namespace) -> int:
     from socialnav.demo import run_demo
 
@@ -318,6 +342,14 @@ def _parser() -> argparse.ArgumentParser:
     )
     r.add_argument("--force", action="store_true", help="replace existing outputs")
     r.set_defaults(func=_cmd_replay)
+
+    v = sub.add_parser("live", help="run as a ROS node on the robot (social cost maps live)")
+    ros = v.add_mutually_exclusive_group(required=True)
+    ros.add_argument("--ros1", action="store_true", help="a ROS 1 node (rospy)")
+    ros.add_argument("--ros2", action="store_true", help="a ROS 2 node (not implemented yet)")
+    v.add_argument("--params", help="parameters YAML (topics, frames, detector, goal …)")
+    v.add_argument("--max-frames", type=int, help="stop after processing this many frames")
+    v.set_defaults(func=_cmd_live)
 
     b = sub.add_parser("sample-bag", help="write the synthetic TIAGo sample recording")
     b.add_argument("out", help="ROS 2 bag folder to create (with --ros1: a .bag file)")

@@ -33,6 +33,7 @@ from bags.writer import OutputBag, publish, staging_dir
 from calib.calibfile import Calibration, read_calibration
 from calib.errors import CalibError, TfLookupError
 from calib.records import Scan
+from calib.tf import TfBuffer
 from calib.transform import Transform
 from costmap.grid import GRID, SocialCostmap, rasterize
 from costmap.model import CostModel
@@ -40,7 +41,14 @@ from perception.detector import Detections, Detector
 from perception.localize import LocalizeConfig, localize
 from tracking.tracker import CONFIRMED, MEMORY, Track, Tracker, TrackerConfig, TrackingError
 
-__all__ = ["FrameResult", "ReplayConfig", "ReplayError", "Stages", "replay_recording"]
+__all__ = [
+    "FrameProcessor",
+    "FrameResult",
+    "ReplayConfig",
+    "ReplayError",
+    "Stages",
+    "replay_recording",
+]
 
 STAGES = ("decode", "pose", "detect", "localise", "track", "grid", "network", "write")
 
@@ -95,7 +103,11 @@ class Stages:
 
 @dataclass(frozen=True)
 class FrameResult:
-    """Everything the pipeline knows after one frame (handed to sinks such as rerun)."""
+    """Everything the pipeline knows after one frame (handed to sinks such as rerun).
+
+    ``people`` (n, 2) are the confirmed and remembered tracks the cost map was made from, in
+    the world frame; ``costmap`` is None on frames where the network did not run.
+    """
 
     frame: SensorFrame
     world_from_camera: Transform
@@ -103,6 +115,7 @@ class FrameResult:
     detections: Detections
     observations: list
     tracks: list[Track]
+    people: np.ndarray
     costmap: SocialCostmap | None
     goal_xy: np.ndarray | None
     scan_pose: Transform | None
@@ -163,6 +176,136 @@ def _track_line(stamp_ns: int, frame_id: str, tracks: list[Track]) -> str:
     )
 
 
+class FrameProcessor:
+    """The pipeline for one frame at a time: camera pose → detection → localisation → tracking
+    → social cost map. Shared by the replay and the live nodes; counts and stage times
+    accumulate on it.
+
+    Args:
+        detector: person detector.
+        model: social cost model.
+        cfg: parameters (topics and sync are the caller's business).
+        calibration: fixed camera pose (the world frame is then the robot frame), or None to
+            take every pose from TF.
+        name: what warnings are about (a recording's name, ``live``).
+        quiet: no warnings or notes on stderr (they are still counted).
+    """
+
+    def __init__(
+        self,
+        detector: Detector,
+        model: CostModel,
+        cfg: ReplayConfig = ReplayConfig(),
+        calibration: Calibration | None = None,
+        *,
+        name: str = "live",
+        quiet: bool = False,
+    ) -> None:
+        self.detector, self.model, self.cfg, self.calibration = detector, model, cfg, calibration
+        self.name, self.quiet = name, quiet
+        self.world = cfg.robot_frame if calibration is not None else cfg.world_frame
+        self.warn = _Warnings(name, quiet)
+        self.stages = Stages()
+        self.tracker = Tracker(cfg.tracker)
+        self.counts: Counter[str] = Counter()
+        self.rejected: Counter[str] = Counter()
+        self.ids: set[int] = set()
+        self.had_goal = False
+        self._told_no_goal = False
+
+    def process(self, frame: SensorFrame, tf: TfBuffer) -> FrameResult | None:
+        """Run one frame; None when it is skipped (the reason is counted in ``warn``)."""
+        cfg, stages = self.cfg, self.stages
+        self.counts["read"] += 1
+        stamp = frame.rgbd.stamp_ns
+        with stages("pose"):
+            pose = _camera_pose(tf, frame, self.calibration, cfg, self.world, self.warn)
+        if pose is None:
+            return None
+        world_from_camera, robot_xy, scan_pose = pose
+        with stages("detect"):
+            det = self.detector.detect(frame.rgbd.rgb)
+        with stages("localise"):
+            obs, why = localize(
+                stamp,
+                frame.rgbd.depth,
+                frame.rgbd.camera,
+                world_from_camera,
+                det.boxes,
+                det.scores,
+                cfg.localize,
+            )
+        self.rejected.update(why)
+        with stages("track"):
+            try:
+                tracks = self.tracker.update(
+                    stamp,
+                    obs,
+                    frame.scan if scan_pose is not None else None,
+                    scan_pose,
+                    None
+                    if math.isinf(det.reach)
+                    else (world_from_camera.translation[:2], det.reach),
+                )
+            except TrackingError as err:
+                self.warn(str(err).split(":")[0])
+                return None
+        self.counts["processed"] += 1
+        self.counts["detections"] += len(det)
+        self.counts["observations"] += len(obs)
+        self.ids.update(t.id for t in tracks if t.state != "tentative")
+        goal = _goal(tf, frame, cfg, self.world)
+        self.had_goal = self.had_goal or goal is not None
+        if goal is None and not self._told_no_goal and not self.quiet:
+            self._told_no_goal = True
+            print(
+                f"note: {self.name}: no goal yet (no --goal, none on the goal topic): "
+                "no queue can be recognised until there is one",
+                file=sys.stderr,
+            )
+        people = np.array([t.xy for t in tracks if t.state in (CONFIRMED, MEMORY)]).reshape(-1, 2)
+        costmap = None
+        if (self.counts["processed"] - 1) % cfg.every == 0:
+            with stages("grid"):
+                grid = rasterize(people - robot_xy, None if goal is None else goal - robot_xy)
+            with stages("network"):
+                cost = self.model.predict_grids(grid[None])[0]
+            costmap = SocialCostmap(
+                stamp, self.world, robot_xy - GRID.size * GRID.resolution / 2, GRID.resolution, cost
+            )
+            self.counts["costmaps"] += 1
+        return FrameResult(
+            frame, world_from_camera, robot_xy, det, obs, tracks, people, costmap, goal, scan_pose
+        )
+
+    def summary(self, skipped: Counter[str], wall: float) -> dict[str, Any]:
+        """Counts, skip reasons (``skipped`` and this processor's), goal source and timings."""
+        skipped = skipped + self.warn.counts
+        counts = self.counts
+        return {
+            "world_frame": self.world,
+            "camera_pose": "calibration" if self.calibration is not None else "tf",
+            "frames": {
+                "read": counts["read"],
+                "processed": counts["processed"],
+                "costmaps": counts["costmaps"],
+                "skipped": sum(skipped.values()),
+            },
+            "skipped": dict(skipped),
+            "detections": counts["detections"],
+            "observations": counts["observations"],
+            "boxes_rejected": dict(self.rejected),
+            "tracks": len(self.ids),
+            "memories_cleared_by_lidar": len(self.tracker.cleared),
+            "goal": "given"
+            if self.cfg.goal_xy
+            else ("from the recording" if self.had_goal else "none (no queue can be recognised)"),
+            "seconds": {k: round(self.stages.seconds[k], 4) for k in STAGES},
+            "wall_seconds": round(wall, 3),
+            "fps": round(counts["processed"] / wall, 2) if wall > 0 else 0.0,
+        }
+
+
 def replay_recording(
     paths: list[Path],
     out: Path,
@@ -198,14 +341,6 @@ def replay_recording(
     tmp = stage / out.name
     tmp.mkdir(parents=True)
     name = paths[0].name
-    warn = _Warnings(name, quiet)
-    stages = Stages()
-    tracker = Tracker(cfg.tracker)
-    counts: Counter[str] = Counter()
-    rejected: Counter[str] = Counter()
-    ids: set[int] = set()
-    told_no_goal = False
-    had_goal = False
     t_start = time.perf_counter()
     try:
         calibration = _calibration_file(cfg)
@@ -215,7 +350,8 @@ def replay_recording(
         ) as rec:
             if cfg.calib == "auto":
                 calibration = _floor_calibration(cfg, rec)
-            world = cfg.robot_frame if calibration is not None else cfg.world_frame
+            proc = FrameProcessor(detector, model, cfg, calibration, name=name, quiet=quiet)
+            stages, world = proc.stages, proc.world
             bar = tqdm(desc=name, unit="frame", disable=not progress, leave=True)
             with (
                 OutputBag(tmp / "bag", inputs=tuple(paths)) as bag,
@@ -227,128 +363,34 @@ def replay_recording(
                         frame = next(frames, None)
                     if frame is None:
                         break
-                    counts["read"] += 1
-                    stamp = frame.rgbd.stamp_ns
-                    with stages("pose"):
-                        pose = _camera_pose(rec, frame, calibration, cfg, world, warn)
-                    if pose is None:
+                    r = proc.process(frame, rec.tf)
+                    if r is None:
                         continue
-                    world_from_camera, robot_xy, scan_pose = pose
-                    with stages("detect"):
-                        det = detector.detect(frame.rgbd.rgb)
-                    with stages("localise"):
-                        obs, why = localize(
-                            stamp,
-                            frame.rgbd.depth,
-                            frame.rgbd.camera,
-                            world_from_camera,
-                            det.boxes,
-                            det.scores,
-                            cfg.localize,
-                        )
-                    rejected.update(why)
-                    with stages("track"):
-                        try:
-                            tracks = tracker.update(
-                                stamp,
-                                obs,
-                                frame.scan if scan_pose is not None else None,
-                                scan_pose,
-                                None
-                                if math.isinf(det.reach)
-                                else (world_from_camera.translation[:2], det.reach),
-                            )
-                        except TrackingError as err:
-                            warn(str(err).split(":")[0])
-                            continue
-                    counts["processed"] += 1
-                    counts["detections"] += len(det)
-                    counts["observations"] += len(obs)
-                    ids.update(t.id for t in tracks if t.state != "tentative")
-                    goal = _goal(rec, frame, cfg, world)
-                    had_goal = had_goal or goal is not None
-                    if goal is None and not told_no_goal and not quiet:
-                        told_no_goal = True
-                        print(
-                            f"note: {name}: no goal yet (no --goal, none on the goal topic): "
-                            "no queue can be recognised until there is one",
-                            file=sys.stderr,
-                        )
-                    costmap = None
-                    if (counts["processed"] - 1) % cfg.every == 0:
-                        people = np.array(
-                            [t.xy for t in tracks if t.state in (CONFIRMED, MEMORY)]
-                        ).reshape(-1, 2)
-                        with stages("grid"):
-                            grid = rasterize(
-                                people - robot_xy, None if goal is None else goal - robot_xy
-                            )
-                        with stages("network"):
-                            cost = model.predict_grids(grid[None])[0]
-                        costmap = SocialCostmap(
-                            stamp,
-                            world,
-                            robot_xy - GRID.size * GRID.resolution / 2,
-                            GRID.resolution,
-                            cost,
-                        )
-                        with stages("write"):
+                    stamp = frame.rgbd.stamp_ns
+                    with stages("write"):
+                        if r.costmap is not None:
                             bag.write_costmap(
                                 stamp,
                                 world,
-                                costmap.origin_xy,
-                                costmap.resolution,
-                                costmap.to_occupancy_values(),
+                                r.costmap.origin_xy,
+                                r.costmap.resolution,
+                                r.costmap.to_occupancy_values(),
                             )
-                            bag.write_people(stamp, world, people)
-                        counts["costmaps"] += 1
-                    with stages("write"):
-                        tracks_file.write(_track_line(stamp, world, tracks) + "\n")
+                            bag.write_people(stamp, world, r.people)
+                        tracks_file.write(_track_line(stamp, world, r.tracks) + "\n")
                     if sink is not None:
-                        sink(
-                            FrameResult(
-                                frame,
-                                world_from_camera,
-                                robot_xy,
-                                det,
-                                obs,
-                                tracks,
-                                costmap,
-                                goal,
-                                scan_pose,
-                            )
-                        )
-                    live = sum(t.state != "tentative" for t in tracks)
+                        sink(r)
                     bar.update(1)
-                    bar.set_postfix(people=live, refresh=False)
-                    if max_frames is not None and counts["processed"] >= max_frames:
+                    bar.set_postfix(
+                        people=sum(t.state != "tentative" for t in r.tracks), refresh=False
+                    )
+                    if max_frames is not None and proc.counts["processed"] >= max_frames:
                         break
                 bar.close()
                 skipped = Counter(rec.skipped)
-        skipped.update(warn.counts)
-        wall = time.perf_counter() - t_start
         summary = {
             "recording": [str(p) for p in paths],
-            "world_frame": world,
-            "camera_pose": "calibration" if calibration is not None else "tf",
-            "frames": {
-                "read": counts["read"],
-                "processed": counts["processed"],
-                "costmaps": counts["costmaps"],
-                "skipped": sum(skipped.values()),
-            },
-            "skipped": dict(skipped),
-            "detections": counts["detections"],
-            "observations": counts["observations"],
-            "boxes_rejected": dict(rejected),
-            "tracks": len(ids),
-            "memories_cleared_by_lidar": len(tracker.cleared),
-            "goal": "given"
-            if cfg.goal_xy
-            else ("from the recording" if had_goal else "none (no queue can be recognised)"),
-            "seconds": {k: round(stages.seconds[k], 4) for k in STAGES},
-            "wall_seconds": round(wall, 3),
-            "fps": round(counts["processed"] / wall, 2) if wall > 0 else 0.0,
+            **proc.summary(skipped, time.perf_counter() - t_start),
         }
         (tmp / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
     except BaseException:
@@ -359,7 +401,7 @@ def replay_recording(
 
 
 def _camera_pose(
-    rec: Recording,
+    tf: TfBuffer,
     frame: SensorFrame,
     calibration: Calibration | None,
     cfg: ReplayConfig,
@@ -374,33 +416,33 @@ def _camera_pose(
         scan_pose = None
         if frame.scan is not None:
             try:
-                scan_pose = rec.tf.lookup(cfg.robot_frame, frame.scan.frame_id, frame.scan.stamp_ns)
+                scan_pose = tf.lookup(cfg.robot_frame, frame.scan.frame_id, frame.scan.stamp_ns)
             except TfLookupError:
                 scan_pose = None
         return calibration.pose, robot_xy, scan_pose
     try:
-        world_from_camera = rec.tf.lookup(world, cam_frame, stamp)
-        robot = rec.tf.lookup(world, cfg.robot_frame, stamp)
+        world_from_camera = tf.lookup(world, cam_frame, stamp)
+        robot = tf.lookup(world, cfg.robot_frame, stamp)
     except TfLookupError as err:
-        if not rec.tf.frames:
+        if not tf.frames:
             warn("no TF in the recording: pass --calib FILE or --calib auto")
         else:
             warn(f"no camera pose: {type(err).__name__}")
         return None
-    scan_pose = _scan_pose(rec, frame.scan, world)
+    scan_pose = _scan_pose(tf, frame.scan, world)
     return world_from_camera, robot.translation[:2].copy(), scan_pose
 
 
-def _scan_pose(rec: Recording, scan: Scan | None, world: str) -> Transform | None:
+def _scan_pose(tf: TfBuffer, scan: Scan | None, world: str) -> Transform | None:
     if scan is None:
         return None
     try:
-        return rec.tf.lookup(world, scan.frame_id, scan.stamp_ns)
+        return tf.lookup(world, scan.frame_id, scan.stamp_ns)
     except TfLookupError:
         return None
 
 
-def _goal(rec: Recording, frame: SensorFrame, cfg: ReplayConfig, world: str) -> np.ndarray | None:
+def _goal(tf: TfBuffer, frame: SensorFrame, cfg: ReplayConfig, world: str) -> np.ndarray | None:
     """The goal in the world frame: ``--goal``, or the recording's, moved into the world frame
     by TF when it was given in another one (None when it cannot be)."""
     if cfg.goal_xy is not None:
@@ -411,7 +453,7 @@ def _goal(rec: Recording, frame: SensorFrame, cfg: ReplayConfig, world: str) -> 
     if g.frame_id in ("", world):
         return np.asarray(g.xy, dtype=np.float64)
     try:
-        tr = rec.tf.lookup(world, g.frame_id, frame.rgbd.stamp_ns)
+        tr = tf.lookup(world, g.frame_id, frame.rgbd.stamp_ns)
     except TfLookupError:
         return None
     return tr.apply(np.array([[g.xy[0], g.xy[1], 0.0]]))[0, :2]

@@ -1,0 +1,103 @@
+"""Plays a ROS 1 bag to a running master in lockstep with the node under test; records what the
+node publishes. Run by Debian's /usr/bin/python3 (its rosbag and rospy), not by pytest:
+
+    /usr/bin/python3 ros1_player.py BAG OUT.json
+
+Messages go out in the bag's order, a few milliseconds apart (so that the node receives them in
+that order across topics). Once the bag has gone ``LOOKAHEAD`` past a colour image, the player
+waits for that frame's cost map before going on, so that the node processes every frame, as a
+replay does. OUT.json: ``{"images": [stamp_ns, ...], "costmaps": {stamp: {...}},
+"people": {stamp: [[x, y], ...]}}``.
+"""
+
+import json
+import sys
+import time
+
+import rosbag
+import rospy
+from geometry_msgs.msg import PoseArray
+from nav_msgs.msg import OccupancyGrid
+
+LOOKAHEAD_NS = 150_000_000
+GAP_S = 0.004
+WAIT_S = 20.0
+SKIP = {"/ground_truth/people"}
+NODE_TOPICS = {
+    "/xtion/rgb/image_raw",
+    "/xtion/depth_registered/image_raw",
+    "/xtion/rgb/camera_info",
+    "/scan",
+    "/tf",
+    "/tf_static",
+    "/move_base_simple/goal",
+}
+
+
+def _stamp(topic, msg):
+    if topic in ("/tf", "/tf_static"):
+        return max(t.header.stamp.to_nsec() for t in msg.transforms)
+    return msg.header.stamp.to_nsec()
+
+
+def main():
+    bag_path, out_path = sys.argv[1], sys.argv[2]
+    rospy.init_node("socialnav_test_player", disable_signals=True)
+    costmaps, people = {}, {}
+
+    def on_cost(m):
+        costmaps[m.header.stamp.to_nsec()] = {
+            "frame_id": m.header.frame_id,
+            "width": m.info.width,
+            "height": m.info.height,
+            "resolution": m.info.resolution,
+            "origin": [m.info.origin.position.x, m.info.origin.position.y],
+            "data": list(m.data),
+        }
+
+    def on_people(m):
+        people[m.header.stamp.to_nsec()] = [[p.position.x, p.position.y] for p in m.poses]
+
+    subs = [
+        rospy.Subscriber("/social_costmap", OccupancyGrid, on_cost),
+        rospy.Subscriber("/social_costmap/people", PoseArray, on_people),
+    ]
+    with rosbag.Bag(bag_path) as bag:
+        msgs = [(t, m) for t, m, _ in bag.read_messages() if t not in SKIP]
+    pubs = {}
+    for topic, msg in msgs:
+        if topic not in pubs:
+            latch = topic in ("/tf_static", "/move_base_simple/goal")
+            pubs[topic] = rospy.Publisher(topic, type(msg), queue_size=1000, latch=latch)
+    deadline = time.monotonic() + 180.0
+    while time.monotonic() < deadline:
+        ready = all(pubs[t].get_num_connections() > 0 for t in NODE_TOPICS if t in pubs)
+        if ready and all(s.get_num_connections() > 0 for s in subs):
+            break
+        time.sleep(0.1)
+    else:
+        sys.exit("the node never subscribed")
+    time.sleep(0.5)
+    images, pending = [], []
+    for topic, msg in msgs:
+        stamp = _stamp(topic, msg)
+        pubs[topic].publish(msg)
+        time.sleep(GAP_S)
+        if topic == "/xtion/rgb/image_raw":
+            images.append(stamp)
+            pending.append(stamp)
+        for s in [s for s in pending if stamp >= s + LOOKAHEAD_NS]:
+            end = time.monotonic() + WAIT_S
+            while s not in costmaps and time.monotonic() < end:
+                time.sleep(0.002)
+            pending.remove(s)
+    end = time.monotonic() + WAIT_S  # the last frames: the node's wait for the lookahead ends
+    while any(s not in costmaps for s in pending) and time.monotonic() < end:
+        time.sleep(0.01)
+    time.sleep(0.5)
+    with open(out_path, "w") as f:
+        json.dump({"images": images, "costmaps": costmaps, "people": people}, f)
+
+
+if __name__ == "__main__":
+    main()

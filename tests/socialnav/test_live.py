@@ -1,0 +1,252 @@
+"""The live node: stream synchronisation, parameters, and a real ROS 1 master end to end."""
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from bags.reader import PROFILES, Recording, SyncConfig, typestore_for
+from bags.stream import MessageSync
+from socialnav.cli import main
+from socialnav.live import LiveParams, read_params
+from tests.bags.conftest import write_recording
+
+PLAYER = Path(__file__).with_name("ros1_player.py")
+
+
+def _messages(bag: Path):
+    """(role, message) in recorded order, deserialised by rosbags (as a subscriber gets them)."""
+    from rosbags.highlevel import AnyReader
+
+    with Recording([bag]) as rec:
+        roles = {getattr(rec.topics, r): r for r in ("rgb", "depth", "camera_info", "scan")}
+        roles.update({rec.topics.tf: "tf", rec.topics.tf_static: "tf_static"})
+        roles[rec.topics.goal] = "goal"
+    ros1 = bag.is_file()
+    out = []
+    with AnyReader([bag], default_typestore=typestore_for(ros1)) as reader:
+        for conn, _, raw in reader.messages():
+            if conn.topic in roles:
+                out.append((roles[conn.topic], reader.deserialize(raw, conn.msgtype)))
+    return out
+
+
+def _frames_of(bag: Path):
+    with Recording([bag]) as rec:
+        return [
+            (f.rgbd.stamp_ns, f.scan and f.scan.stamp_ns, f.rgbd.rgb[0, 0, 0]) for f in rec.frames()
+        ]
+
+
+def test_sync_hands_out_the_frames_a_recording_does(tmp_path):
+    bag = write_recording(tmp_path / "rec", "mcap", n=8)
+    sync = MessageSync(SyncConfig(), max_wait_s=0.05)
+    got = []
+    for role, msg in _messages(bag):
+        sync.put(role, msg)
+        frame = sync.next_frame(0.0)  # processing keeps up: every frame as soon as it is ready
+        if frame is not None:
+            got.append(frame)
+    while (frame := sync.next_frame(0.2)) is not None:  # the last ones, after the wait
+        got.append(frame)
+    seen = [(f.rgbd.stamp_ns, f.scan and f.scan.stamp_ns, f.rgbd.rgb[0, 0, 0]) for f in got]
+    assert seen == _frames_of(bag)
+    assert len(seen) == 8 and not sync.skipped
+    assert got[-1].goal is not None
+    # TF came in as well: the camera pose at the last frame's stamp
+    assert sync.tf.lookup("odom", got[-1].rgbd.camera.frame_id, got[-1].rgbd.stamp_ns)
+
+
+def test_sync_drops_all_but_the_newest_frame_when_behind(tmp_path):
+    bag = write_recording(tmp_path / "rec", "mcap", n=6)
+    sync = MessageSync(SyncConfig(), max_wait_s=0.0)
+    for role, msg in _messages(bag):
+        sync.put(role, msg)
+    frame = sync.next_frame(0.0)
+    assert frame is not None and frame.rgbd.rgb[0, 0, 0] == 5  # pixel (0, 0) red = frame index
+    assert sync.skipped == {"dropped: a newer frame was ready (processing behind the camera)": 5}
+    assert sync.next_frame(0.0) is None
+
+
+def test_sync_waits_for_the_lookahead(tmp_path):
+    bag = write_recording(tmp_path / "rec", "mcap", n=3)
+    msgs = _messages(bag)
+    sync = MessageSync(SyncConfig(), max_wait_s=10.0)
+    first_rgb = next(i for i, (role, _) in enumerate(msgs) if role == "rgb")
+    for role, msg in msgs[: first_rgb + 1]:
+        sync.put(role, msg)
+    t0 = time.monotonic()
+    assert sync.next_frame(0.1) is None  # neither its depth nor TF past it has come
+    assert time.monotonic() - t0 >= 0.1
+    with pytest.raises(ValueError, match="unknown role 'odom'"):
+        sync.put("odom", msgs[0][1])
+
+
+def test_params_defaults_overrides_and_errors(tmp_path):
+    p = read_params(None)
+    assert p == LiveParams() and p.topic_map() == PROFILES["tiago-ros1"]
+    f = tmp_path / "p.yaml"
+    f.write_text("profile: tiago-ros2\ntopics: {rgb: /cam/image/compressed}\ngoal: [1, 2.5]\n")
+    p = read_params(f)
+    assert p.topic_map().rgb == "/cam/image/compressed"
+    assert p.topic_map().depth == PROFILES["tiago-ros2"].depth
+    assert p.goal == (1.0, 2.5)
+    for text, message in [
+        ("imgsz: 300\n", "imgsz: a positive multiple of 32, not 300"),
+        ("goal: [1]\n", "goal: [x, y] in metres, not [1]"),
+        ("topics: {lidar: /scan}\n", "topics: unknown role 'lidar'"),
+        ("topics: {scan: scan}\n", "topics: scan: a topic name starting with '/', not 'scan'"),
+        ("colour: /x\n", "unknown parameter 'colour'"),
+        ("conf: 1.5\n", "conf: between 0 and 1, not 1.5"),
+        ("model: /nowhere.safetensors\n", "model: file not found: /nowhere.safetensors"),
+        ("[1, 2]\n", "expected a mapping of parameters, got list"),
+        ("a: [\n", "not YAML"),
+    ]:
+        f.write_text(text)
+        with pytest.raises(Exception, match=message.replace("[", r"\[").replace("]", r"\]")):
+            read_params(f)
+
+
+def test_cli_live_bad_input(tmp_path, capsys):
+    assert main(["live", "--ros2"]) == 2
+    assert "ROS 2 node is not implemented yet" in capsys.readouterr().err
+    bad = tmp_path / "p.yaml"
+    bad.write_text("every: 0\n")
+    assert main(["live", "--ros1", "--params", str(bad)]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("socialnav: error: ") and "every: an integer ≥ 1, not 0" in err
+    assert err.count("\n") == 1
+    assert main(["live", "--ros1", "--params", str(tmp_path / "none.yaml")]) == 2
+    assert "cannot read" in capsys.readouterr().err
+
+
+# --------------------------------------------------------------------------- a real ROS 1 master
+
+
+def _debian_ros1() -> bool:
+    if not (Path("/usr/bin/rosmaster").exists() and Path("/usr/bin/python3").exists()):
+        return False
+    probe = "import rosbag, rospy, nav_msgs.msg, sensor_msgs.msg, tf2_msgs.msg"
+    return subprocess.run(["/usr/bin/python3", "-c", probe], capture_output=True).returncode == 0
+
+
+@pytest.fixture
+def ros_master(tmp_path):
+    """A real ROS 1 master (Debian's rosmaster) on a port the kernel picks; yields its env."""
+    env = dict(os.environ)
+    env.update(ROS_LOG_DIR=str(tmp_path / "log"), ROS_HOME=str(tmp_path / "home"))
+    env.pop("ROS_MASTER_URI", None)
+    proc = subprocess.Popen(
+        ["/usr/bin/python3", "/usr/bin/rosmaster", "--core", "-p", "0"],
+        env=env,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
+    uri = None
+    log = tmp_path / "log" / "master.log"
+    deadline = time.monotonic() + 30
+    while uri is None and time.monotonic() < deadline and proc.poll() is None:
+        for line in log.read_text().splitlines() if log.exists() else []:
+            # "Master initialized: port[0], uri[http://HOST:PORT/]"
+            if "Master initialized" in line and "uri[" in line:
+                port = line.split("uri[")[1].rstrip("]/").rsplit(":", 1)[1]
+                uri = f"http://127.0.0.1:{port}/"
+        time.sleep(0.05)
+    try:
+        if uri is None:
+            pytest.fail("rosmaster did not start within 30 s")
+        env["ROS_MASTER_URI"] = uri
+        env["ROS_IP"] = "127.0.0.1"
+        yield env
+    finally:
+        proc.terminate()
+        proc.wait(10)
+
+
+def _replay_costmaps(bag: Path, out: Path, detector_args: dict) -> tuple[dict, dict]:
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+
+    from costmap.model import load_model
+    from socialnav.pipeline import replay_recording
+    from socialnav.replay import make_detector
+
+    replay_recording([bag], out, make_detector(**detector_args), load_model(), progress=False)
+    (mcap_file,) = (out / "bag").glob("*.mcap")
+    grids, people = {}, {}
+    with open(mcap_file, "rb") as f:
+        for _, c, _, m in make_reader(
+            f, decoder_factories=[DecoderFactory()]
+        ).iter_decoded_messages():
+            ns = m.header.stamp.sec * 10**9 + m.header.stamp.nanosec
+            if c.topic == "/social_costmap":
+                grids[ns] = m
+            else:
+                people[ns] = np.array([[p.position.x, p.position.y] for p in m.poses]).reshape(
+                    -1, 2
+                )
+    return grids, people
+
+
+@pytest.mark.skipif(not _debian_ros1(), reason="Debian's ROS 1 packages (rosmaster, rospy) absent")
+def test_ros1_node_on_a_real_master_matches_the_replay(tmp_path, sprites, ros_master):
+    from bags.sample import write_sample
+
+    bag = write_sample(tmp_path / "sample.bag", sprites, ros1=True, duration=3.0, progress=False)
+    det = {"backend": "pytorch", "imgsz": 320, "fast_imgsz": 320, "full_every": 1}
+    params = tmp_path / "params.yaml"
+    params.write_text(
+        "detector: pytorch\nimgsz: 320\nfast_imgsz: 320\nfull_every: 1\n"
+        "profile: tiago-ros1\nworld_frame: odom\n"
+    )
+    exe = Path(sys.executable).with_name("socialnav")
+    node = subprocess.Popen(
+        [str(exe), "live", "--ros1", "--params", str(params), "--max-frames", "30"],
+        env=ros_master,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    out_json = tmp_path / "live.json"
+    try:
+        player = subprocess.run(
+            ["/usr/bin/python3", str(PLAYER), str(bag), str(out_json)],
+            env=ros_master,
+            capture_output=True,
+            text=True,
+            timeout=400,
+        )
+        assert player.returncode == 0, player.stderr[-2000:]
+        _, node_err = node.communicate(timeout=60)
+    finally:
+        if node.poll() is None:
+            node.kill()
+    assert node.returncode == 0, node_err[-2000:]
+    assert "socialnav live: 30 frames processed, 30 cost maps published" in node_err
+    live = json.loads(out_json.read_text())
+    assert len(live["images"]) == 30
+    live_grids = {int(k): v for k, v in live["costmaps"].items()}
+    live_people = {int(k): np.array(v).reshape(-1, 2) for k, v in live["people"].items()}
+    assert sorted(live_grids) == live["images"]  # a cost map for every frame, at its stamp
+
+    grids, people = _replay_costmaps(bag, tmp_path / "replay", det)
+    assert sorted(grids) == sorted(live_grids)
+    for ns, g in grids.items():
+        lg = live_grids[ns]
+        assert lg["frame_id"] == g.header.frame_id == "odom"
+        assert (lg["width"], lg["height"]) == (120, 120)
+        assert lg["resolution"] == pytest.approx(0.2)
+        assert lg["origin"] == pytest.approx([g.info.origin.position.x, g.info.origin.position.y])
+        # the same frames through the same FrameProcessor: the same cost map, cell for cell
+        assert np.array_equal(np.array(lg["data"], dtype=np.int8), np.asarray(g.data, np.int8))
+        np.testing.assert_allclose(live_people[ns], people[ns], atol=1e-9)
+    # and the maps are not empty: the queue is there by the end
+    assert max(max(v["data"]) for v in live_grids.values()) == 100
+    assert len(live_people[max(live_people)]) >= 3
+    shutil.rmtree(tmp_path / "replay")
