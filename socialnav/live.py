@@ -32,6 +32,8 @@ sensor_msgs/CompressedImage. Only ROS 1 (rospy) is implemented.
 
 from __future__ import annotations
 
+import os
+import subprocess
 import sys
 import time
 from dataclasses import dataclass, field, fields, replace
@@ -43,7 +45,7 @@ import numpy as np
 from bags.reader import PROFILES, SyncConfig, TopicMap
 from socialnav.replay import FULL_EVERY
 
-__all__ = ["LiveError", "LiveParams", "read_params", "run_ros1"]
+__all__ = ["LiveError", "LiveParams", "read_params", "run_ros1", "start_ros1_master"]
 
 _DEBIAN_DIST = Path("/usr/lib/python3/dist-packages")
 
@@ -307,8 +309,9 @@ def run_ros1(
                 tcp_nodelay=True,
             )
         )
-    pub_cost = rospy.Publisher(params.costmap_topic, m["OccupancyGrid"], queue_size=2)
-    pub_people = rospy.Publisher(params.people_topic, m["PoseArray"], queue_size=2)
+    # latched: a costmap layer that subscribes late still gets the newest map
+    pub_cost = rospy.Publisher(params.costmap_topic, m["OccupancyGrid"], queue_size=2, latch=True)
+    pub_people = rospy.Publisher(params.people_topic, m["PoseArray"], queue_size=2, latch=True)
     rospy.loginfo(
         "socialnav: %s + %s → %s (world frame %s)",
         topics.rgb,
@@ -338,3 +341,43 @@ def run_ros1(
             s.unregister()
         rospy.signal_shutdown("socialnav live finished")
     return proc.summary(sync.skipped, time.perf_counter() - t0)
+
+
+def start_ros1_master(
+    log_dir: Path, timeout: float = 30.0
+) -> tuple[subprocess.Popen[bytes], dict[str, str]]:
+    """Start Debian's ``rosmaster --core`` on a port the kernel picks, on the loopback.
+
+    For tests and benchmarks. Returns the process (terminate it when done) and an environment
+    for its clients (``ROS_MASTER_URI``, ``ROS_IP``, logs under ``log_dir``).
+
+    Raises:
+        LiveError: rosmaster is not installed or did not start within ``timeout`` seconds.
+    """
+    exe = Path("/usr/bin/rosmaster")
+    if not exe.exists():
+        msg = "rosmaster not found (Debian: apt install python3-rosmaster)"
+        raise LiveError(msg)
+    log_dir = Path(log_dir)
+    env = dict(os.environ)
+    env.update(ROS_LOG_DIR=str(log_dir), ROS_HOME=str(log_dir / "home"), ROS_IP="127.0.0.1")
+    env.pop("ROS_MASTER_URI", None)
+    proc = subprocess.Popen(
+        ["/usr/bin/python3", str(exe), "--core", "-p", "0"],
+        env=env,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
+    log = log_dir / "master.log"
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline and proc.poll() is None:
+        for line in log.read_text().splitlines() if log.exists() else []:
+            # "Master initialized: port[0], uri[http://HOST:PORT/]"
+            if "Master initialized" in line and "uri[" in line:
+                port = line.split("uri[")[1].rstrip("]/").rsplit(":", 1)[1]
+                env["ROS_MASTER_URI"] = f"http://127.0.0.1:{port}/"
+                return proc, env
+        time.sleep(0.05)
+    proc.terminate()
+    msg = f"rosmaster did not start within {timeout:g} s (log: {log})"
+    raise LiveError(msg)

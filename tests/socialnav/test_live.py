@@ -1,7 +1,6 @@
 """The live node: stream synchronisation, parameters, and a real ROS 1 master end to end."""
 
 import json
-import os
 import shutil
 import subprocess
 import sys
@@ -14,10 +13,10 @@ import pytest
 from bags.reader import PROFILES, Recording, SyncConfig, typestore_for
 from bags.stream import MessageSync
 from socialnav.cli import main
-from socialnav.live import LiveParams, read_params
+from socialnav.live import LiveParams, read_params, start_ros1_master
 from tests.bags.conftest import write_recording
 
-PLAYER = Path(__file__).with_name("ros1_player.py")
+PLAYER = Path(__file__).parents[2] / "scripts" / "ros1_play.py"
 
 
 def _messages(bag: Path):
@@ -139,30 +138,8 @@ def _debian_ros1() -> bool:
 @pytest.fixture
 def ros_master(tmp_path):
     """A real ROS 1 master (Debian's rosmaster) on a port the kernel picks; yields its env."""
-    env = dict(os.environ)
-    env.update(ROS_LOG_DIR=str(tmp_path / "log"), ROS_HOME=str(tmp_path / "home"))
-    env.pop("ROS_MASTER_URI", None)
-    proc = subprocess.Popen(
-        ["/usr/bin/python3", "/usr/bin/rosmaster", "--core", "-p", "0"],
-        env=env,
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.DEVNULL,
-    )
-    uri = None
-    log = tmp_path / "log" / "master.log"
-    deadline = time.monotonic() + 30
-    while uri is None and time.monotonic() < deadline and proc.poll() is None:
-        for line in log.read_text().splitlines() if log.exists() else []:
-            # "Master initialized: port[0], uri[http://HOST:PORT/]"
-            if "Master initialized" in line and "uri[" in line:
-                port = line.split("uri[")[1].rstrip("]/").rsplit(":", 1)[1]
-                uri = f"http://127.0.0.1:{port}/"
-        time.sleep(0.05)
+    proc, env = start_ros1_master(tmp_path / "log")
     try:
-        if uri is None:
-            pytest.fail("rosmaster did not start within 30 s")
-        env["ROS_MASTER_URI"] = uri
-        env["ROS_IP"] = "127.0.0.1"
         yield env
     finally:
         proc.terminate()

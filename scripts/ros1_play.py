@@ -1,13 +1,18 @@
-"""Plays a ROS 1 bag to a running master in lockstep with the node under test; records what the
-node publishes. Run by Debian's /usr/bin/python3 (its rosbag and rospy), not by pytest:
+"""Plays a ROS 1 bag to a running master and records what ``socialnav live --ros1`` publishes.
 
-    /usr/bin/python3 ros1_player.py BAG OUT.json
+Run by Debian's /usr/bin/python3 (its rosbag and rospy), with ROS_MASTER_URI set:
 
-Messages go out in the bag's order, a few milliseconds apart (so that the node receives them in
-that order across topics). Once the bag has gone ``LOOKAHEAD`` past a colour image, the player
-waits for that frame's cost map before going on, so that the node processes every frame, as a
-replay does. OUT.json: ``{"images": [stamp_ns, ...], "costmaps": {stamp: {...}},
-"people": {stamp: [[x, y], ...]}}``.
+    /usr/bin/python3 scripts/ros1_play.py BAG OUT.json [--realtime]
+
+Default, lockstep: messages go out in the bag's order a few milliseconds apart (so that the
+node receives them in that order across topics); once the bag has gone 150 ms past a colour
+image, the player waits for that frame's cost map before going on, so that the node processes
+every frame, as a replay does (tests/socialnav/test_live.py). ``--realtime``: messages go out on
+the bag's clock and nobody waits, as from a robot (scripts/bench_live.py).
+
+OUT.json: ``{"images": [stamp_ns, ...], "sent": {stamp: wall s}, "costmaps": {stamp: {...}},
+"received": {stamp: wall s}, "people": {stamp: [[x, y], ...]}}``; wall times are
+``time.monotonic()`` of this process.
 """
 
 import json
@@ -23,8 +28,9 @@ LOOKAHEAD_NS = 150_000_000
 GAP_S = 0.004
 WAIT_S = 20.0
 SKIP = {"/ground_truth/people"}
+RGB = "/xtion/rgb/image_raw"
 NODE_TOPICS = {
-    "/xtion/rgb/image_raw",
+    RGB,
     "/xtion/depth_registered/image_raw",
     "/xtion/rgb/camera_info",
     "/scan",
@@ -42,11 +48,14 @@ def _stamp(topic, msg):
 
 def main():
     bag_path, out_path = sys.argv[1], sys.argv[2]
-    rospy.init_node("socialnav_test_player", disable_signals=True)
-    costmaps, people = {}, {}
+    realtime = "--realtime" in sys.argv[3:]
+    rospy.init_node("socialnav_player", disable_signals=True)
+    costmaps, people, received = {}, {}, {}
 
     def on_cost(m):
-        costmaps[m.header.stamp.to_nsec()] = {
+        ns = m.header.stamp.to_nsec()
+        received[ns] = time.monotonic()
+        costmaps[ns] = {
             "frame_id": m.header.frame_id,
             "width": m.info.width,
             "height": m.info.height,
@@ -63,9 +72,9 @@ def main():
         rospy.Subscriber("/social_costmap/people", PoseArray, on_people),
     ]
     with rosbag.Bag(bag_path) as bag:
-        msgs = [(t, m) for t, m, _ in bag.read_messages() if t not in SKIP]
+        msgs = [(t, m, _stamp(t, m)) for t, m, _ in bag.read_messages() if t not in SKIP]
     pubs = {}
-    for topic, msg in msgs:
+    for topic, msg, _ in msgs:
         if topic not in pubs:
             latch = topic in ("/tf_static", "/move_base_simple/goal")
             pubs[topic] = rospy.Publisher(topic, type(msg), queue_size=1000, latch=latch)
@@ -78,25 +87,40 @@ def main():
     else:
         sys.exit("the node never subscribed")
     time.sleep(0.5)
-    images, pending = [], []
-    for topic, msg in msgs:
-        stamp = _stamp(topic, msg)
+    images, pending, sent = [], [], {}
+    t0_wall, t0_bag = time.monotonic(), msgs[0][2]
+    for topic, msg, stamp in msgs:
+        if realtime:
+            time.sleep(max(0.0, t0_wall + (stamp - t0_bag) / 1e9 - time.monotonic()))
         pubs[topic].publish(msg)
-        time.sleep(GAP_S)
-        if topic == "/xtion/rgb/image_raw":
+        if topic == RGB:
+            sent[stamp] = time.monotonic()
             images.append(stamp)
             pending.append(stamp)
+        if realtime:
+            continue
+        time.sleep(GAP_S)
         for s in [s for s in pending if stamp >= s + LOOKAHEAD_NS]:
             end = time.monotonic() + WAIT_S
             while s not in costmaps and time.monotonic() < end:
                 time.sleep(0.002)
             pending.remove(s)
-    end = time.monotonic() + WAIT_S  # the last frames: the node's wait for the lookahead ends
+    # the last frames: the node hands them out after its wait for the lookahead
+    end = time.monotonic() + (2.0 if realtime else WAIT_S)
     while any(s not in costmaps for s in pending) and time.monotonic() < end:
         time.sleep(0.01)
     time.sleep(0.5)
     with open(out_path, "w") as f:
-        json.dump({"images": images, "costmaps": costmaps, "people": people}, f)
+        json.dump(
+            {
+                "images": images,
+                "sent": sent,
+                "costmaps": costmaps,
+                "received": received,
+                "people": people,
+            },
+            f,
+        )
 
 
 if __name__ == "__main__":
