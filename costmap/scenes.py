@@ -216,6 +216,8 @@ class SceneParams:
         passers_by: inclusive range of isolated people (never labelled).
         min_goal_distance: least distance of the goal from the robot [m].
         goal_group_clearance: least distance from the goal to any group's hull [m].
+        group_near_goal: when set, the first group's hull is at most this far from the goal [m]
+            (beside the head of a queue, where the U is closed); the other clearances still hold.
         edge_margin: least distance of people and goal from the grid's edge [m].
         robot_clearance: least distance from the robot to any queue or group label [m].
         label: label shapes (used to keep scenes from overlapping).
@@ -229,6 +231,7 @@ class SceneParams:
     passers_by: tuple[int, int] = (0, 0)
     min_goal_distance: float = 3.0
     goal_group_clearance: float = 1.3
+    group_near_goal: float | None = None
     edge_margin: float = 1.0
     robot_clearance: float = 0.6
     label: LabelConfig = field(default_factory=LabelConfig)
@@ -340,17 +343,34 @@ def _hull_gap(a: np.ndarray, b: np.ndarray) -> float:
     return float(min(region_distance(a, b).min(), region_distance(b, a).min()))
 
 
+def _queue_gap(cfg: LabelConfig) -> float:
+    """Least distance from a group member to the queue line: the U's wall, the group's margin
+    and room for the robot between them [m]."""
+    return cfg.corridor_half_width + cfg.wall_thickness + cfg.group_margin + 2 * cfg.robot_radius
+
+
 def _place_group(rng: np.random.Generator, pl: _Placement, n: int) -> bool:
     gp = pl.p.groups
     cfg = pl.p.label
     assert gp is not None
     shape = _group_shape(rng, n, gp)
     m = cfg.group_margin
+    near = pl.p.group_near_goal if pl.goal is not None and not pl.hulls else None
     for _ in range(_MAX_TRIES):
-        pts = shape + rng.uniform(-pl.limit, pl.limit, size=2)
+        if near is None:
+            pts = shape + rng.uniform(-pl.limit, pl.limit, size=2)
+        else:
+            # centre at a random bearing from the goal, the hull's near side within ``near``
+            # (and no nearer than the queue's keep-out, of which the goal is a vertex)
+            reach = float(np.linalg.norm(shape, axis=1).max())
+            a = rng.uniform(0, 2 * np.pi)
+            off = rng.uniform(min(_queue_gap(cfg), near), near)
+            pts = shape + pl.goal + (reach + off) * np.array([np.cos(a), np.sin(a)])
         if not pl.inside(pts):
             continue
         hull = convex_region(pts)
+        if near is not None and region_distance(pl.goal[None], hull)[0] > near:
+            continue
         if region_distance(np.zeros((1, 2)), hull)[0] < m + pl.p.robot_clearance:
             continue
         if pl.goal is not None and (
@@ -359,8 +379,7 @@ def _place_group(rng: np.random.Generator, pl: _Placement, n: int) -> bool:
             continue
         if pl.queue_keepout is not None:
             d, _ = polyline_nearest(pts, pl.queue_keepout)
-            gap = cfg.corridor_half_width + cfg.wall_thickness + m + 2 * cfg.robot_radius
-            if d.min() < gap:
+            if d.min() < _queue_gap(cfg):
                 continue
         if any(_hull_gap(hull, h) < 2 * m + 2 * cfg.robot_radius for h in pl.hulls):
             continue
@@ -498,7 +517,7 @@ def generate_test_set(name: str, n: int | None = None, seed: int | None = None) 
 # Training mixes the test families with wider ranges and distractors.
 _TRAIN_FAMILIES: tuple[tuple[float, SceneParams], ...] = (
     (
-        0.25,
+        0.22,
         SceneParams(queue=QueueParams(n_people=(1, 15)), passers_by=(0, 3), min_goal_distance=1.5),
     ),
     (
@@ -510,7 +529,7 @@ _TRAIN_FAMILIES: tuple[tuple[float, SceneParams], ...] = (
         ),
     ),
     (
-        0.20,
+        0.18,
         SceneParams(
             groups=GroupParams(n_groups=(1, 5), n_people=(2, 7)),
             goal_crosses_group=True,
@@ -519,13 +538,26 @@ _TRAIN_FAMILIES: tuple[tuple[float, SceneParams], ...] = (
         ),
     ),
     (
-        0.30,
+        0.20,
         SceneParams(
             queue=QueueParams(n_people=(1, 10)),
             groups=GroupParams(n_groups=(1, 4), n_people=(2, 7)),
             passers_by=(0, 2),
             min_goal_distance=1.5,
             goal_group_clearance=1.0,
+        ),
+    ),
+    (
+        # a group beside the head of the queue, where the U is closed; goals up to the grid's edge
+        0.15,
+        SceneParams(
+            queue=QueueParams(n_people=(1, 10)),
+            groups=GroupParams(n_groups=(1, 3), n_people=(2, 5)),
+            passers_by=(0, 2),
+            min_goal_distance=1.5,
+            goal_group_clearance=1.0,
+            group_near_goal=3.0,
+            edge_margin=0.6,
         ),
     ),
     (0.05, SceneParams(passers_by=(0, 4), min_goal_distance=1.0)),

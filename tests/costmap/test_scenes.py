@@ -2,10 +2,11 @@ import numpy as np
 import pytest
 
 from costmap.errors import SceneError
-from costmap.geometry import convex_region, inside_convex, polyline_nearest
+from costmap.geometry import convex_region, inside_convex, polyline_nearest, region_distance
 from costmap.grid import GRID
 from costmap.scenes import (
     TEST_SETS,
+    GroupParams,
     LabelConfig,
     QueueParams,
     Scene,
@@ -80,6 +81,26 @@ def test_mixed_set_ranges():
         assert 1 <= len(s.groups) <= 3 and all(2 <= len(g) <= 4 for g in s.groups)
         members = {i for g in s.groups for i in g}
         assert not members & set(s.queue)
+
+
+def test_group_near_goal_stands_beside_the_queue_head_but_clear_of_the_line():
+    rng = np.random.default_rng(5)
+    params = SceneParams(
+        queue=QueueParams(n_people=(2, 8)),
+        groups=GroupParams(n_groups=(1, 2), n_people=(2, 5)),
+        group_near_goal=3.0,
+        edge_margin=0.6,
+    )
+    gap = CFG.corridor_half_width + CFG.wall_thickness + CFG.group_margin + 2 * CFG.robot_radius
+    for _ in range(30):
+        s = sample_scene(rng, params)
+        first = s.people[list(s.groups[0])]
+        # the first group's hull within 3 m of the goal …
+        assert region_distance(s.goal[None], convex_region(first))[0] <= 3.0 + 1e-9
+        # … yet every member clear of the queue line (goal → first → … → last) by the gap
+        d, _ = polyline_nearest(first, queue_polyline(s)[0])
+        assert d.min() >= gap - 1e-9
+        assert np.all(np.abs(s.people) <= 12.0 - 0.6 + 1e-9)
 
 
 def _cells(points):
