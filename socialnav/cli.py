@@ -246,9 +246,10 @@ def _cmd_live(args: argparse.Namespace) -> int:
     except LiveError as err:
         raise UserError(str(err)) from err
     f = summary["frames"]
+    why = f" {summary['skipped']}" if summary["skipped"] else ""
     print(
         f"socialnav live: {f['processed']} frames processed, {f['costmaps']} cost maps published, "
-        f"{f['skipped']} skipped {summary['skipped'] or ''}, {summary['fps']} frames/s",
+        f"{f['skipped']} skipped{why}, {summary['fps']} frames/s from the first frame to the end",
         file=sys.stderr,
     )
     return 0

@@ -75,16 +75,16 @@ def _scenes() -> dict[str, tuple[str, Scene]]:
 DEMO_SCENES = _scenes()
 
 
-def sample_recording() -> Path:
-    """The cached sample recording (ROS 2), made on first use."""
+def sample_recording(ros1: bool = False) -> Path:
+    """The cached sample recording (ROS 2, or with ``ros1`` a ROS 1 .bag), made on first use."""
     from bags.sample import SAMPLE_VERSION, write_sample
     from perception.backends import cache_dir
     from socialnav.sample import person_sprites
 
-    path = cache_dir() / "sample" / f"tiago_sample_v{SAMPLE_VERSION}"
+    path = cache_dir() / "sample" / f"tiago_sample_v{SAMPLE_VERSION}{'.bag' if ros1 else ''}"
     if not path.exists():
         print(f"making the sample recording (once) into {path} …")
-        write_sample(path, person_sprites())
+        write_sample(path, person_sprites(), ros1=ros1)
     return path
 
 

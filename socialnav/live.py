@@ -23,6 +23,7 @@ Parameters come from a YAML file (``--params``), every key optional::
     conf: 0.25
     model: weights.safetensors       # default: the shipped model
     pair_tolerance_ms: 16.7
+    lookahead_ms: 150                # wait for TF and scans this far past an image (as replay)
     costmap_topic: /social_costmap
     people_topic: /social_costmap/people
 
@@ -43,6 +44,7 @@ from typing import Any
 import numpy as np
 
 from bags.reader import PROFILES, SyncConfig, TopicMap
+from costmap.grid import GRID, INPUT_CHANNELS
 from socialnav.replay import FULL_EVERY
 
 __all__ = ["LiveError", "LiveParams", "read_params", "run_ros1", "start_ros1_master"]
@@ -72,6 +74,7 @@ class LiveParams:
     conf: float = 0.25
     model: str | None = None
     pair_tolerance_ms: float = 16.666667
+    lookahead_ms: float = 150.0
     costmap_topic: str = "/social_costmap"
     people_topic: str = "/social_costmap/people"
 
@@ -102,9 +105,10 @@ def _check(params: LiveParams, where: str) -> LiveParams:
             raise bad(key, f"an integer ≥ 1, not {v!r}")
     if not isinstance(params.conf, int | float) or not 0.0 < params.conf < 1.0:
         raise bad("conf", f"between 0 and 1, not {params.conf!r}")
-    tol = params.pair_tolerance_ms
-    if isinstance(tol, bool) or not isinstance(tol, int | float) or not tol >= 0:
-        raise bad("pair_tolerance_ms", f"a number ≥ 0, not {tol!r}")
+    for key in ("pair_tolerance_ms", "lookahead_ms"):
+        v = getattr(params, key)
+        if isinstance(v, bool) or not isinstance(v, int | float) or not v >= 0:
+            raise bad(key, f"a number ≥ 0, not {v!r}")
     if params.detector not in ("auto", "pytorch", "openvino", "onnx"):
         raise bad("detector", f"auto, pytorch, openvino or onnx, not {params.detector!r}")
     if params.goal is not None:
@@ -238,6 +242,15 @@ def _ros1_people(rospy: Any, m: dict[str, type], stamp_ns: int, frame: str, xy: 
     return a
 
 
+def _warm_up(detector: Any, model: Any, shape: tuple[int, int] = (480, 640)) -> None:
+    """Compile the detector(s) for a VGA image and trace the network before the first frame,
+    which would otherwise wait a second or more (an alternating detector's count stays put)."""
+    blank = np.zeros((*shape, 3), dtype=np.uint8)
+    for d in (detector.full, detector.fast) if hasattr(detector, "full") else (detector,):
+        d.detect(blank)
+    model.predict_grids(np.zeros((1, INPUT_CHANNELS, GRID.size, GRID.size), dtype=np.float32))
+
+
 def run_ros1(
     params: LiveParams, *, node_name: str = "socialnav", max_frames: int | None = None
 ) -> dict[str, Any]:
@@ -271,12 +284,17 @@ def run_ros1(
         world_frame=params.world_frame,
         robot_frame=params.robot_frame,
         every=params.every,
-        sync=replace(SyncConfig(), pair_tolerance_ns=round(params.pair_tolerance_ms * 1e6)),
+        sync=replace(
+            SyncConfig(),
+            pair_tolerance_ns=round(params.pair_tolerance_ms * 1e6),
+            lookahead_ns=round(params.lookahead_ms * 1e6),
+        ),
     )
     detector = make_detector(
         params.detector, params.imgsz, params.conf, params.fast_imgsz, params.full_every
     )
     model = load_model(params.model)
+    _warm_up(detector, model)
     proc = FrameProcessor(detector, model, cfg, calibration, name=node_name)
     sync = MessageSync(
         cfg.sync, calibration.camera if calibration is not None else None, tf_cache_ns=10**10
@@ -319,12 +337,13 @@ def run_ros1(
         params.costmap_topic,
         proc.world,
     )
-    t0 = time.perf_counter()
+    t0 = None
     try:
         while not rospy.is_shutdown():
             frame = sync.next_frame(0.1)
             if frame is None:
                 continue
+            t0 = time.perf_counter() if t0 is None else t0
             r = proc.process(frame, sync.tf)
             if r is None:
                 continue
@@ -340,7 +359,8 @@ def run_ros1(
         for s in subs:
             s.unregister()
         rospy.signal_shutdown("socialnav live finished")
-    return proc.summary(sync.skipped, time.perf_counter() - t0)
+    # the frame rate counts from the first frame, not from the wait for the camera
+    return proc.summary(sync.skipped, 0.0 if t0 is None else time.perf_counter() - t0)
 
 
 def start_ros1_master(

@@ -103,6 +103,7 @@ def test_params_defaults_overrides_and_errors(tmp_path):
         ("topics: {scan: scan}\n", "topics: scan: a topic name starting with '/', not 'scan'"),
         ("colour: /x\n", "unknown parameter 'colour'"),
         ("conf: 1.5\n", "conf: between 0 and 1, not 1.5"),
+        ("lookahead_ms: -1\n", "lookahead_ms: a number ≥ 0, not -1"),
         ("model: /nowhere.safetensors\n", "model: file not found: /nowhere.safetensors"),
         ("[1, 2]\n", "expected a mapping of parameters, got list"),
         ("a: [\n", "not YAML"),
