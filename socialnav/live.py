@@ -338,11 +338,25 @@ def run_ros1(
         proc.world,
     )
     t0 = None
+    told: set[str] = set()
+    quiet_since = time.monotonic()
     try:
         while not rospy.is_shutdown():
             frame = sync.next_frame(0.1)
+            for reason in sync.skipped.keys() - told:  # say once why frames are not used
+                told.add(reason)
+                rospy.logwarn("socialnav: %s", reason)
             if frame is None:
+                if time.monotonic() - quiet_since > 5.0:
+                    quiet_since = time.monotonic()
+                    rospy.logwarn(
+                        "socialnav: no frame for 5 s: waiting for %s, %s and %s",
+                        topics.rgb,
+                        topics.depth,
+                        topics.camera_info,
+                    )
                 continue
+            quiet_since = time.monotonic()
             t0 = time.perf_counter() if t0 is None else t0
             r = proc.process(frame, sync.tf)
             if r is None:
