@@ -22,8 +22,8 @@ def test_shipped_weights_are_the_default_and_documented(model):
     assert "'seed': 0" in model.meta["config"]
 
 
-# Golden floors on the first 100 scenes of each set: the shipped weights score 100 / 98 / 99
-# there (costmap/MODEL.md); the issue asks for at least 97 % on each.
+# Golden floors on the first 100 scenes of each set: the shipped weights score 99 / 100 / 100
+# there (the check after their last epoch, costmap/MODEL.md); the issue asks for at least 97 %.
 FLOORS = {"queue": 97.0, "groups": 97.0, "mixed": 97.0}
 
 
@@ -33,6 +33,17 @@ def test_shipped_weights_keep_their_success_on_100_scenes(model, name):
     costs = model.predict_scenes([(s.people, s.goal) for s in scenes])
     result = evaluate_costs(costs, scenes, workers=2)
     assert result.success_rate >= FLOORS[name], result.failures()
+
+
+def test_shipped_weights_meet_the_target_on_the_full_test_sets(model):
+    # the paper's three sets in full (400 / 300 / 300 scenes, as `socialnav eval`): the project's
+    # target is 99 % on each; the shipped weights score 99.75 / 100 / 99.67
+    from costmap.evaluate import run_evaluation
+
+    results = run_evaluation(["queue", "groups", "mixed"], {"ours": model})
+    for name, res in results.items():
+        assert res["ours"].success_rate >= 99.0, (name, res["ours"].failures())
+        assert res["no social map"].success_rate < 10.0  # the criteria bite
 
 
 def test_costs_are_rotation_consistent(model):
