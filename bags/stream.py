@@ -3,10 +3,13 @@
 Subscriber callbacks, in whatever threads the ROS client library runs them, hand messages to
 ``MessageSync.put``; the processing thread calls ``MessageSync.next_frame``, which absorbs them
 (TF, camera model, scans, goal, images) and returns the newest frame that is ready. A frame is
-ready as ``Recording.frames`` hands one out: once messages stamped ``lookahead_ns`` past it have
-arrived (so TF at its stamp and the nearest scan are in), or, on a robot whose other streams are
-sparse, after waiting ``max_wait_s``. Older ready frames are dropped (counted) when processing
-falls behind: live, the newest picture matters.
+ready as ``Recording.frames`` hands one out: once images or scans stamped ``lookahead_ns`` past
+it have arrived (so the nearest scan is in; TF stamps do not count, since some are stamped
+ahead of time) and, with ``tf_target``, TF can place its camera at its stamp; or, on a robot
+whose other streams are sparse, after waiting ``max_wait_s``. When processing falls behind, the
+newest usable frame is taken and older ones dropped (counted): live, the newest picture matters.
+When the stamps jump back by more than a second (a bag played in a loop, a simulator reset),
+the buffers are cleared and ``time_jumps`` counts it, so that the caller can reset its tracks.
 
 Messages are duck-typed (``bags.convert``): rospy, rclpy and rosbags messages all work.
 """
@@ -23,6 +26,7 @@ from bags.convert import camera_info_to_model, pose_stamped_to_goal, scan_to_rec
 from bags.errors import DecodeError
 from bags.reader import Goal, SensorFrame, SyncConfig, decode_pair, feed_tf
 from calib.camera import CameraModel
+from calib.errors import CalibError
 from calib.records import Scan
 from calib.tf import TfBuffer
 
@@ -32,6 +36,7 @@ __all__ = ["ROLES", "MessageSync"]
 ROLES = ("rgb", "depth", "camera_info", "scan", "tf", "tf_static", "goal")
 
 _DROPPED = "dropped: a newer frame was ready (processing behind the camera)"
+_JUMP_NS = 1_000_000_000
 
 
 @dataclass
@@ -49,6 +54,8 @@ class MessageSync:
         camera: intrinsics to use instead of the camera_info topic's.
         tf_cache_ns: how much TF history to keep.
         max_wait_s: longest wait for the lookahead before a frame is handed out anyway.
+        tf_target: the frame the camera must be placeable in (by TF, at the image's stamp)
+            before a frame is ready; None when the camera pose comes from elsewhere.
 
     Attributes:
         tf: the TF buffer, fed from the ``tf`` and ``tf_static`` messages.
@@ -62,9 +69,12 @@ class MessageSync:
         *,
         tf_cache_ns: int = 10_000_000_000,
         max_wait_s: float = 0.5,
+        tf_target: str | None = None,
     ) -> None:
         self.sync = sync
         self.tf = TfBuffer(cache_ns=tf_cache_ns)
+        self.tf_target = tf_target
+        self.time_jumps = 0
         self.skipped: Counter[str] = Counter()
         self.max_wait_s = max_wait_s
         self._camera_override = camera
@@ -111,8 +121,6 @@ class MessageSync:
         try:
             if role in ("tf", "tf_static"):
                 feed_tf(self.tf, msg, role == "tf_static", self.skipped)
-                if role == "tf" and msg.transforms:
-                    self._clock = max(self._clock, max(stamp_ns(t.header) for t in msg.transforms))
             elif role == "camera_info":
                 if self._camera_override is None:
                     self._camera = camera_info_to_model(msg)
@@ -124,6 +132,8 @@ class MessageSync:
                 self._goal = Goal(*pose_stamped_to_goal(msg))
             elif role == "rgb":
                 s = stamp_ns(msg.header)
+                if self._last >= 0 and s < self._last - _JUMP_NS:
+                    self._restart()
                 self._rgb.append(_Pending(s, msg, arrived))
                 self._clock = max(self._clock, s)
                 while len(self._rgb) > self.sync.max_pending:
@@ -139,22 +149,48 @@ class MessageSync:
         except DecodeError as err:
             self.skipped[f"{role}: {err}"] += 1
 
+    def _restart(self) -> None:
+        """Time went back: forget everything stamped and dynamic TF; keep static TF (latched,
+        sent once) and the camera model."""
+        self.time_jumps += 1
+        self.skipped["time jumped back: buffers cleared"] += 1
+        if self._rgb:
+            self.skipped["image still waiting when time jumped back"] += len(self._rgb)
+        self.tf.clear_dynamic()
+        self._rgb.clear()
+        self._depth.clear()
+        self._scans.clear()
+        self._clock = self._newest_depth = -(2**62)
+        self._last = -1
+
+    def _placeable(self, p: _Pending) -> bool:
+        if self.tf_target is None:
+            return True
+        try:
+            self.tf.lookup(self.tf_target, str(p.msg.header.frame_id).lstrip("/"), p.stamp)
+        except CalibError:  # TF lookup errors, and an empty or bad frame id
+            return False
+        return True
+
     def _is_ready(self, p: _Pending, now: float) -> bool:
         tol = self.sync.pair_tolerance_ns
         ahead = max(tol, self.sync.lookahead_ns)
         waiting = self._newest_depth < p.stamp + tol or self._clock < p.stamp + ahead
-        return not waiting or now - p.arrived >= self.max_wait_s
+        return (not waiting and self._placeable(p)) or now - p.arrived >= self.max_wait_s
 
     def _ready(self, now: float) -> SensorFrame | None:
         ready = [p for p in self._rgb if self._is_ready(p, now)]
-        if not ready:
-            return None
-        newest = ready[-1]
-        for p in ready[:-1]:
+        frame = None
+        for p in reversed(ready):  # the newest that can be used; older ones are dropped
             self._rgb.remove(p)
-            self.skipped[_DROPPED] += 1
-        self._rgb.remove(newest)
-        s, tol = newest.stamp, self.sync.pair_tolerance_ns
+            if frame is not None:
+                self.skipped[_DROPPED] += 1
+                continue
+            frame = self._pair(p)
+        return frame
+
+    def _pair(self, p: _Pending) -> SensorFrame | None:
+        s, tol = p.stamp, self.sync.pair_tolerance_ns
         if s <= self._last:
             self.skipped["rgb stamp not after the previous frame"] += 1
             return None
@@ -165,7 +201,7 @@ class MessageSync:
         if self._camera is None:
             self.skipped["no camera_info before the image"] += 1
             return None
-        rgbd = decode_pair(s, newest.msg, near[1], self._camera, self.skipped)
+        rgbd = decode_pair(s, p.msg, near[1], self._camera, self.skipped)
         if rgbd is None:
             return None
         self._last = s

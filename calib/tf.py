@@ -90,6 +90,11 @@ class TfBuffer:
         if cut:
             del edge.stamps[:cut], edge.transforms[:cut]
 
+    def clear_dynamic(self) -> None:
+        """Forget every dynamic edge (time jumped back); static ones, sent only once on a latched
+        topic, stay."""
+        self._edges = {c: e for c, e in self._edges.items() if e.static}
+
     def _ancestors(self, frame: str) -> list[str]:
         """``frame`` and its parents up to the root."""
         chain = [frame]

@@ -87,6 +87,20 @@ def _check(params: LiveParams, where: str) -> LiveParams:
     def bad(key: str, why: str) -> LiveError:
         return LiveError(f"{where}: {key}: {why}")
 
+    for key in (
+        "profile",
+        "detector",
+        "world_frame",
+        "robot_frame",
+        "costmap_topic",
+        "people_topic",
+    ):
+        if not isinstance(getattr(params, key), str) or not getattr(params, key):
+            raise bad(key, f"a non-empty string, not {getattr(params, key)!r}")
+    for key in ("calib", "model"):
+        v = getattr(params, key)
+        if v is not None and not isinstance(v, str):
+            raise bad(key, f"a file name, not {v!r}")
     if params.profile not in PROFILES:
         raise bad("profile", f"{params.profile!r} is not one of {', '.join(PROFILES)}")
     roles = {f.name for f in fields(TopicMap)} - {"odom"}
@@ -107,8 +121,8 @@ def _check(params: LiveParams, where: str) -> LiveParams:
         raise bad("conf", f"between 0 and 1, not {params.conf!r}")
     for key in ("pair_tolerance_ms", "lookahead_ms"):
         v = getattr(params, key)
-        if isinstance(v, bool) or not isinstance(v, int | float) or not v >= 0:
-            raise bad(key, f"a number ≥ 0, not {v!r}")
+        if isinstance(v, bool) or not isinstance(v, int | float) or not 0 <= v < 1e6:
+            raise bad(key, f"a number of milliseconds ≥ 0 (below 1e6), not {v!r}")
     if params.detector not in ("auto", "pytorch", "openvino", "onnx"):
         raise bad("detector", f"auto, pytorch, openvino or onnx, not {params.detector!r}")
     if params.goal is not None:
@@ -116,7 +130,9 @@ def _check(params: LiveParams, where: str) -> LiveParams:
         if (
             not isinstance(g, list | tuple)
             or len(g) != 2
-            or not all(isinstance(v, int | float) and np.isfinite(v) for v in g)
+            or not all(
+                isinstance(v, int | float) and not isinstance(v, bool) and np.isfinite(v) for v in g
+            )
         ):
             raise bad("goal", f"[x, y] in metres, not {g!r}")
         params = replace(params, goal=(float(g[0]), float(g[1])))
@@ -124,9 +140,6 @@ def _check(params: LiveParams, where: str) -> LiveParams:
         v = getattr(params, key)
         if v is not None and not Path(v).is_file():
             raise bad(key, f"file not found: {v}")
-    for key in ("world_frame", "robot_frame", "costmap_topic", "people_topic"):
-        if not isinstance(getattr(params, key), str) or not getattr(params, key):
-            raise bad(key, "a non-empty string")
     return params
 
 
@@ -145,6 +158,9 @@ def read_params(path: str | Path | None) -> LiveParams:
         doc = yaml.safe_load(path.read_text()) or {}
     except OSError as err:
         msg = f"cannot read {path}: {err.strerror or err}"
+        raise LiveError(msg) from err
+    except UnicodeDecodeError as err:
+        msg = f"{path}: not a text file ({err.reason} at byte {err.start})"
         raise LiveError(msg) from err
     except yaml.YAMLError as err:
         msg = f"{path}: not YAML: {str(err).splitlines()[0]}"
@@ -297,7 +313,10 @@ def run_ros1(
     _warm_up(detector, model)
     proc = FrameProcessor(detector, model, cfg, calibration, name=node_name)
     sync = MessageSync(
-        cfg.sync, calibration.camera if calibration is not None else None, tf_cache_ns=10**10
+        cfg.sync,
+        calibration.camera if calibration is not None else None,
+        tf_cache_ns=10**10,
+        tf_target=None if calibration is not None else params.world_frame,
     )
 
     rospy.init_node(node_name)
@@ -339,6 +358,7 @@ def run_ros1(
     )
     t0 = None
     told: set[str] = set()
+    jumps = 0
     quiet_since = time.monotonic()
     try:
         while not rospy.is_shutdown():
@@ -358,6 +378,9 @@ def run_ros1(
                 continue
             quiet_since = time.monotonic()
             t0 = time.perf_counter() if t0 is None else t0
+            if sync.time_jumps != jumps:  # the stream restarted in the past: so do the tracks
+                jumps = sync.time_jumps
+                proc.restart_tracking()
             r = proc.process(frame, sync.tf)
             if r is None:
                 continue
@@ -368,6 +391,7 @@ def run_ros1(
                         _ros1_people(rospy, m, r.costmap.stamp_ns, r.costmap.frame_id, r.people)
                     )
             if max_frames is not None and proc.counts["processed"] >= max_frames:
+                time.sleep(0.3)  # let the publishers' threads send the last maps
                 break
     finally:
         for s in subs:
@@ -396,6 +420,7 @@ def start_ros1_master(
     env = dict(os.environ)
     env.update(ROS_LOG_DIR=str(log_dir), ROS_HOME=str(log_dir / "home"), ROS_IP="127.0.0.1")
     env.pop("ROS_MASTER_URI", None)
+    (log_dir / "master.log").unlink(missing_ok=True)  # rosmaster appends: no stale port
     proc = subprocess.Popen(
         ["/usr/bin/python3", str(exe), "--core", "-p", "0"],
         env=env,
@@ -413,5 +438,6 @@ def start_ros1_master(
                 return proc, env
         time.sleep(0.05)
     proc.terminate()
+    proc.wait(10)
     msg = f"rosmaster did not start within {timeout:g} s (log: {log})"
     raise LiveError(msg)

@@ -213,6 +213,10 @@ class FrameProcessor:
         self.had_goal = False
         self._told_no_goal = False
 
+    def restart_tracking(self) -> None:
+        """Forget every track (time jumped back: a looped bag, a simulator reset)."""
+        self.tracker = Tracker(self.cfg.tracker)
+
     def process(self, frame: SensorFrame, tf: TfBuffer) -> FrameResult | None:
         """Run one frame; None when it is skipped (the reason is counted in ``warn``)."""
         cfg, stages = self.cfg, self.stages

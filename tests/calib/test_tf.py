@@ -91,3 +91,16 @@ def test_out_of_order_and_bad_edges():
     with pytest.raises(CalibError, match="would close a loop"):
         tf.set_transform("base", "odom", 0, _t())
     assert tf.lookup("/odom", "base", 0).translation.tolist() == [0.0, 0.0, 0.0]
+
+
+def test_clear_dynamic_keeps_static_edges():
+    buf = TfBuffer()
+    buf.set_transform("base", "cam", 0, Transform(np.eye(3), np.array([0, 0, 1.0])), static=True)
+    buf.set_transform("odom", "base", 10, Transform(np.eye(3), np.array([1.0, 0, 0])))
+    buf.set_transform("odom", "base", 20, Transform(np.eye(3), np.array([2.0, 0, 0])))
+    buf.clear_dynamic()
+    assert buf.frames == {"base", "cam"}
+    assert np.allclose(buf.lookup("base", "cam", 5).translation, [0, 0, 1.0])
+    # the dynamic edge starts afresh, from new (earlier) stamps
+    buf.set_transform("odom", "base", 1, Transform(np.eye(3), np.array([5.0, 0, 0])))
+    assert np.allclose(buf.lookup("odom", "cam", 1).translation, [5.0, 0, 1.0])

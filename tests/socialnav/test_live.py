@@ -1,6 +1,7 @@
 """The live node: stream synchronisation, parameters, and a real ROS 1 master end to end."""
 
 import json
+import re
 import shutil
 import subprocess
 import sys
@@ -13,7 +14,7 @@ import pytest
 from bags.reader import PROFILES, Recording, SyncConfig, typestore_for
 from bags.stream import MessageSync
 from socialnav.cli import main
-from socialnav.live import LiveParams, read_params, start_ros1_master
+from socialnav.live import LiveError, LiveParams, read_params, start_ros1_master
 from tests.bags.conftest import write_recording
 
 PLAYER = Path(__file__).parents[2] / "scripts" / "ros1_play.py"
@@ -87,6 +88,66 @@ def test_sync_waits_for_the_lookahead(tmp_path):
         sync.put("odom", msgs[0][1])
 
 
+def test_sync_falls_back_to_the_newest_usable_frame(tmp_path):
+    bag = write_recording(tmp_path / "rec", "mcap", n=6)
+    msgs = _messages(bag)
+    last_depth = max(i for i, (role, _) in enumerate(msgs) if role == "depth")
+    sync = MessageSync(SyncConfig(), max_wait_s=0.0)
+    for i, (role, msg) in enumerate(msgs):
+        if i != last_depth:  # the newest frame has no depth image
+            sync.put(role, msg)
+    frame = sync.next_frame(0.0)
+    assert frame is not None and frame.rgbd.rgb[0, 0, 0] == 4
+    assert sync.skipped == {
+        "no depth image within the pairing tolerance": 1,
+        "dropped: a newer frame was ready (processing behind the camera)": 4,
+    }
+
+
+def test_sync_restarts_when_time_jumps_back(tmp_path):
+    late = write_recording(tmp_path / "late", "mcap", n=4, start_ms=100_000)
+    early = write_recording(tmp_path / "early", "mcap", n=4, start_ms=1_000)
+    sync = MessageSync(SyncConfig(), max_wait_s=0.05)
+    got = []
+    for role, msg in _messages(late) + _messages(early):  # a bag played in a loop, say
+        sync.put(role, msg)
+        if (frame := sync.next_frame(0.0)) is not None:
+            got.append(frame.rgbd.stamp_ns)
+    while (frame := sync.next_frame(0.2)) is not None:
+        got.append(frame.rgbd.stamp_ns)
+    ms = [g // 1_000_000 for g in got]
+    # the late recording's last image still waited for its lookahead when time jumped
+    assert ms == [100_000, 100_100, 100_200, 1_000, 1_100, 1_200, 1_300]
+    assert sync.time_jumps == 1
+    assert sync.skipped == {
+        "time jumped back: buffers cleared": 1,
+        "image still waiting when time jumped back": 1,
+    }
+    assert sync.tf.lookup("odom", "cam_optical", got[-1])  # TF of the new time only
+
+
+def test_sync_waits_for_tf_at_the_image_stamp(tmp_path):
+    bag = write_recording(tmp_path / "rec", "mcap", n=2)
+    msgs = _messages(bag)
+    first = next(m for role, m in msgs if role == "rgb")
+    s = first.header.stamp.sec * 10**9 + first.header.stamp.nanosec
+
+    def stamp(m):
+        return max(t.header.stamp.sec * 10**9 + t.header.stamp.nanosec for t in m.transforms)
+
+    # TF stops before the first image; images and scans run on (and would make it ready)
+    kept = [(r, m) for r, m in msgs if r != "tf" or stamp(m) < s]
+    for placed_in, expect in (("odom", None), (None, 0)):
+        sync = MessageSync(SyncConfig(), max_wait_s=10.0, tf_target=placed_in)
+        for role, msg in kept:
+            sync.put(role, msg)
+        frame = sync.next_frame(0.05)
+        got = None if frame is None else int(frame.rgbd.rgb[0, 0, 0])
+        # with TF needed, neither frame is ready; without, the newest ready one (the first:
+        # the second lacks scans 150 ms past it)
+        assert got == expect
+
+
 def test_params_defaults_overrides_and_errors(tmp_path):
     p = read_params(None)
     assert p == LiveParams() and p.topic_map() == PROFILES["tiago-ros1"]
@@ -103,14 +164,21 @@ def test_params_defaults_overrides_and_errors(tmp_path):
         ("topics: {scan: scan}\n", "topics: scan: a topic name starting with '/', not 'scan'"),
         ("colour: /x\n", "unknown parameter 'colour'"),
         ("conf: 1.5\n", "conf: between 0 and 1, not 1.5"),
-        ("lookahead_ms: -1\n", "lookahead_ms: a number ≥ 0, not -1"),
+        ("lookahead_ms: -1\n", "lookahead_ms: a number of milliseconds ≥ 0 (below 1e6), not -1"),
         ("model: /nowhere.safetensors\n", "model: file not found: /nowhere.safetensors"),
         ("[1, 2]\n", "expected a mapping of parameters, got list"),
         ("a: [\n", "not YAML"),
+        ("profile: [a]\n", "profile: a non-empty string, not ['a']"),
+        ("model: 5\n", "model: a file name, not 5"),
+        ("lookahead_ms: .inf\n", "lookahead_ms: a number of milliseconds ≥ 0 (below 1e6), not inf"),
+        ("goal: [true, false]\n", "goal: [x, y] in metres, not [True, False]"),
     ]:
         f.write_text(text)
-        with pytest.raises(Exception, match=message.replace("[", r"\[").replace("]", r"\]")):
+        with pytest.raises(LiveError, match=re.escape(message)):
             read_params(f)
+    f.write_bytes(b"every: \xff\n")
+    with pytest.raises(LiveError, match="not a text file"):
+        read_params(f)
 
 
 def test_cli_live_bad_input(tmp_path, capsys):
