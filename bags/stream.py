@@ -3,11 +3,12 @@
 Subscriber callbacks, in whatever threads the ROS client library runs them, hand messages to
 ``MessageSync.put``; the processing thread calls ``MessageSync.next_frame``, which absorbs them
 (TF, camera model, scans, goal, images) and returns the newest frame that is ready. A frame is
-ready as ``Recording.frames`` hands one out: once images or scans stamped ``lookahead_ns`` past
-it have arrived (so the nearest scan is in; TF stamps do not count, since some are stamped
-ahead of time) and, with ``tf_target``, TF can place its camera at its stamp; or, on a robot
-whose other streams are sparse, after waiting ``max_wait_s``. When processing falls behind, the
-newest usable frame is taken and older ones dropped (counted): live, the newest picture matters.
+ready as ``Recording.frames`` hands one out: once images, scans or TF stamped ``lookahead_ns``
+past it have arrived (so the nearest scan is in) and, with ``tf_target``, TF can place its camera
+at its stamp (some TF is stamped ahead of time, so the clock alone does not say so); or, on a
+robot whose other streams are sparse, after waiting ``max_wait_s``. When processing falls
+behind, the newest usable frame is taken and older ones dropped (counted): live, the newest
+picture matters.
 When the stamps jump back by more than a second (a bag played in a loop, a simulator reset),
 the buffers are cleared and ``time_jumps`` counts it, so that the caller can reset its tracks.
 
@@ -121,6 +122,8 @@ class MessageSync:
         try:
             if role in ("tf", "tf_static"):
                 feed_tf(self.tf, msg, role == "tf_static", self.skipped)
+                if role == "tf" and msg.transforms:
+                    self._clock = max(self._clock, max(stamp_ns(t.header) for t in msg.transforms))
             elif role == "camera_info":
                 if self._camera_override is None:
                     self._camera = camera_info_to_model(msg)

@@ -29,7 +29,7 @@ GAP_S = 0.004
 WAIT_S = 20.0
 SKIP = {"/ground_truth/people"}
 RGB = "/xtion/rgb/image_raw"
-CLOCK_TOPICS = {RGB, "/xtion/depth_registered/image_raw", "/scan"}
+CLOCK_TOPICS = {RGB, "/xtion/depth_registered/image_raw", "/scan", "/tf"}
 NODE_TOPICS = {
     RGB,
     "/xtion/depth_registered/image_raw",
@@ -101,7 +101,7 @@ def main():
         if realtime:
             continue
         time.sleep(GAP_S)
-        if topic not in CLOCK_TOPICS:  # the node's clock: images and scans, not TF stamps
+        if topic not in CLOCK_TOPICS:  # the stamps the node's clock counts
             continue
         for s in [s for s in pending if stamp >= s + LOOKAHEAD_NS]:
             end = time.monotonic() + WAIT_S

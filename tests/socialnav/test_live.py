@@ -11,8 +11,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from bags.messages import MessageFactory
 from bags.reader import PROFILES, Recording, SyncConfig, typestore_for
 from bags.stream import MessageSync
+from calib.transform import Transform
 from socialnav.cli import main
 from socialnav.live import LiveError, LiveParams, read_params, start_ros1_master
 from tests.bags.conftest import write_recording
@@ -135,8 +137,12 @@ def test_sync_waits_for_tf_at_the_image_stamp(tmp_path):
     def stamp(m):
         return max(t.header.stamp.sec * 10**9 + t.header.stamp.nanosec for t in m.transforms)
 
-    # TF stops before the first image; images and scans run on (and would make it ready)
-    kept = [(r, m) for r, m in msgs if r != "tf" or stamp(m) < s]
+    # TF stops before the first image; images and scans run on (and would make it ready), and
+    # a map → odom transform is stamped half a second ahead (as amcl does)
+    ahead = MessageFactory(typestore_for(False), False).tf(
+        [("map", "odom", s + 500_000_000, Transform(np.eye(3), np.zeros(3)))]
+    )
+    kept = [("tf", ahead)] + [(r, m) for r, m in msgs if r != "tf" or stamp(m) < s]
     for placed_in, expect in (("odom", None), (None, 0)):
         sync = MessageSync(SyncConfig(), max_wait_s=10.0, tf_target=placed_in)
         for role, msg in kept:
