@@ -26,6 +26,7 @@ Parameters come from a YAML file (``--params``), every key optional::
     lookahead_ms: 150                # wait for TF and scans this far past an image (as replay)
     costmap_topic: /social_costmap
     people_topic: /social_costmap/people
+    rerun: live.rrd                  # also write a rerun recording (complete once the node ends)
 
 A colour or depth topic ending in ``/compressed`` or ``/compressedDepth`` is subscribed as
 sensor_msgs/CompressedImage. Only ROS 1 (rospy) is implemented.
@@ -77,6 +78,7 @@ class LiveParams:
     lookahead_ms: float = 150.0
     costmap_topic: str = "/social_costmap"
     people_topic: str = "/social_costmap/people"
+    rerun: str | None = None
 
     def topic_map(self) -> TopicMap:
         """The profile's topics with the overrides applied."""
@@ -97,10 +99,12 @@ def _check(params: LiveParams, where: str) -> LiveParams:
     ):
         if not isinstance(getattr(params, key), str) or not getattr(params, key):
             raise bad(key, f"a non-empty string, not {getattr(params, key)!r}")
-    for key in ("calib", "model"):
+    for key in ("calib", "model", "rerun"):
         v = getattr(params, key)
         if v is not None and not isinstance(v, str):
             raise bad(key, f"a file name, not {v!r}")
+    if params.rerun is not None and not params.rerun.endswith(".rrd"):
+        raise bad("rerun", f"a .rrd file name, not {params.rerun!r}")
     if params.profile not in PROFILES:
         raise bad("profile", f"{params.profile!r} is not one of {', '.join(PROFILES)}")
     roles = {f.name for f in fields(TopicMap)} - {"odom"}
@@ -356,6 +360,11 @@ def run_ros1(
         params.costmap_topic,
         proc.world,
     )
+    sink = None
+    if params.rerun is not None:
+        from socialnav.viz import RerunSink
+
+        sink = RerunSink(Path(params.rerun), node_name)
     t0 = None
     told: set[str] = set()
     jumps = 0
@@ -384,6 +393,8 @@ def run_ros1(
             r = proc.process(frame, sync.tf)
             if r is None:
                 continue
+            if sink is not None:
+                sink(r)
             if r.costmap is not None:
                 with proc.stages("write"):
                     pub_cost.publish(_ros1_grid(rospy, m, r.costmap))
@@ -397,6 +408,8 @@ def run_ros1(
         for s in subs:
             s.unregister()
         rospy.signal_shutdown("socialnav live finished")
+        if sink is not None:
+            sink.close()
     # the frame rate counts from the first frame, not from the wait for the camera
     return proc.summary(sync.skipped, 0.0 if t0 is None else time.perf_counter() - t0)
 

@@ -6,6 +6,7 @@ import shutil
 import subprocess
 import sys
 import time
+from collections import Counter
 from pathlib import Path
 
 import numpy as np
@@ -176,6 +177,7 @@ def test_params_defaults_overrides_and_errors(tmp_path):
         ("a: [\n", "not YAML"),
         ("profile: [a]\n", "profile: a non-empty string, not ['a']"),
         ("model: 5\n", "model: a file name, not 5"),
+        ("rerun: out.txt\n", "rerun: a .rrd file name, not 'out.txt'"),
         ("lookahead_ms: .inf\n", "lookahead_ms: a number of milliseconds ≥ 0 (below 1e6), not inf"),
         ("goal: [true, false]\n", "goal: [x, y] in metres, not [True, False]"),
     ]:
@@ -255,7 +257,7 @@ def test_ros1_node_on_a_real_master_matches_the_replay(tmp_path, sprites, ros_ma
     params = tmp_path / "params.yaml"
     params.write_text(
         "detector: pytorch\nimgsz: 320\nfast_imgsz: 320\nfull_every: 1\n"
-        "profile: tiago-ros1\nworld_frame: odom\n"
+        f"profile: tiago-ros1\nworld_frame: odom\nrerun: {tmp_path / 'live.rrd'}\n"
     )
     exe = Path(sys.executable).with_name("socialnav")
     node = subprocess.Popen(
@@ -298,6 +300,13 @@ def test_ros1_node_on_a_real_master_matches_the_replay(tmp_path, sprites, ros_ma
         # the same frames through the same FrameProcessor: the same cost map, cell for cell
         assert np.array_equal(np.array(lg["data"], dtype=np.int8), np.asarray(g.data, np.int8))
         np.testing.assert_allclose(live_people[ns], people[ns], atol=1e-9)
+    # the rerun recording holds every frame
+    from rerun.chunk import RrdReader
+
+    rows = Counter()
+    for chunk in RrdReader(tmp_path / "live.rrd").stream().to_chunks():
+        rows[chunk.entity_path] += chunk.num_rows
+    assert rows["/world/costmap"] == rows["/world/camera/image"] == 30
     # and the maps are not empty: the queue is there by the end
     assert max(max(v["data"]) for v in live_grids.values()) == 100
     assert len(live_people[max(live_people)]) >= 3
