@@ -311,3 +311,28 @@ def test_ros1_node_on_a_real_master_matches_the_replay(tmp_path, sprites, ros_ma
     assert max(max(v["data"]) for v in live_grids.values()) == 100
     assert len(live_people[max(live_people)]) >= 3
     shutil.rmtree(tmp_path / "replay")
+
+
+@pytest.mark.skipif(not _debian_ros1(), reason="Debian's ROS 1 packages (rosmaster, rospy) absent")
+def test_ros1_node_says_what_it_waits_for_and_stops_cleanly(tmp_path, ros_master):
+    params = tmp_path / "params.yaml"
+    params.write_text("detector: pytorch\nimgsz: 320\nfull_every: 1\ntopics: {rgb: /nowhere}\n")
+    exe = Path(sys.executable).with_name("socialnav")
+    log = tmp_path / "node.err"
+    with open(log, "w") as err:
+        node = subprocess.Popen(
+            [str(exe), "live", "--ros1", "--params", str(params)], env=ros_master, stderr=err
+        )
+        try:
+            deadline = time.monotonic() + 120
+            while "no frame for 5 s" not in log.read_text() and time.monotonic() < deadline:
+                assert node.poll() is None, log.read_text()[-2000:]
+                time.sleep(0.2)
+            node.terminate()  # as systemd or roslaunch stop it
+            assert node.wait(30) == 0
+        finally:
+            if node.poll() is None:
+                node.kill()
+    text = log.read_text()
+    assert "no frame for 5 s: waiting for /nowhere, /xtion/depth_registered/image_raw" in text
+    assert "socialnav live: 0 frames processed, 0 cost maps published, 0 skipped" in text
