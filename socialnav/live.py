@@ -285,7 +285,9 @@ def run_ros1(
     from bags.stream import MessageSync
     from calib.calibfile import read_calibration
     from calib.errors import CalibError
+    from costmap.errors import ModelError
     from costmap.model import load_model
+    from perception.errors import PerceptionError
     from socialnav.pipeline import FrameProcessor, ReplayConfig
     from socialnav.replay import make_detector
 
@@ -310,10 +312,13 @@ def run_ros1(
             lookahead_ns=round(params.lookahead_ms * 1e6),
         ),
     )
-    detector = make_detector(
-        params.detector, params.imgsz, params.conf, params.fast_imgsz, params.full_every
-    )
-    model = load_model(params.model)
+    try:
+        detector = make_detector(
+            params.detector, params.imgsz, params.conf, params.fast_imgsz, params.full_every
+        )
+        model = load_model(params.model)
+    except (ModelError, PerceptionError, ValueError, OSError) as err:
+        raise LiveError(str(err)) from err
     _warm_up(detector, model)
     proc = FrameProcessor(detector, model, cfg, calibration, name=node_name)
     sync = MessageSync(

@@ -23,6 +23,13 @@ from tests.bags.conftest import write_recording
 PLAYER = Path(__file__).parents[2] / "scripts" / "ros1_play.py"
 
 
+def _debian_ros1() -> bool:
+    if not (Path("/usr/bin/rosmaster").exists() and Path("/usr/bin/python3").exists()):
+        return False
+    probe = "import rosbag, rospy, nav_msgs.msg, sensor_msgs.msg, tf2_msgs.msg"
+    return subprocess.run(["/usr/bin/python3", "-c", probe], capture_output=True).returncode == 0
+
+
 def _messages(bag: Path):
     """(role, message) in recorded order, deserialised by rosbags (as a subscriber gets them)."""
     from rosbags.highlevel import AnyReader
@@ -202,14 +209,22 @@ def test_cli_live_bad_input(tmp_path, capsys):
     assert "cannot read" in capsys.readouterr().err
 
 
+@pytest.mark.skipif(not _debian_ros1(), reason="Debian's ROS 1 packages (rosmaster, rospy) absent")
+def test_cli_live_unreadable_weights(tmp_path):
+    # in a process of its own: the node imports rospy (and Debian's path) into its process
+    bad = tmp_path / "p.yaml"
+    (tmp_path / "w.safetensors").write_text("not weights")
+    bad.write_text(f"detector: pytorch\nmodel: {tmp_path / 'w.safetensors'}\n")
+    exe = Path(sys.executable).with_name("socialnav")
+    r = subprocess.run(
+        [str(exe), "live", "--ros1", "--params", str(bad)], capture_output=True, text=True
+    )
+    assert r.returncode == 2
+    assert "w.safetensors: not a readable safetensors file" in r.stderr
+    assert r.stderr.count("\n") == 1 and "Traceback" not in r.stderr
+
+
 # --------------------------------------------------------------------------- a real ROS 1 master
-
-
-def _debian_ros1() -> bool:
-    if not (Path("/usr/bin/rosmaster").exists() and Path("/usr/bin/python3").exists()):
-        return False
-    probe = "import rosbag, rospy, nav_msgs.msg, sensor_msgs.msg, tf2_msgs.msg"
-    return subprocess.run(["/usr/bin/python3", "-c", probe], capture_output=True).returncode == 0
 
 
 @pytest.fixture
