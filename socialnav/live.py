@@ -262,6 +262,32 @@ def _ros1_people(rospy: Any, m: dict[str, type], stamp_ns: int, frame: str, xy: 
     return a
 
 
+class _Status:
+    """Every ``period`` seconds, one log line: frame rate, people, dropped and skipped frames."""
+
+    def __init__(self, rospy: Any, sync: Any, proc: Any, period: float = 10.0) -> None:
+        self.rospy, self.sync, self.proc, self.period = rospy, sync, proc, period
+        self.t0 = time.monotonic()
+        self.n0 = 0
+        self.skipped0 = 0
+
+    def frame(self, r: Any) -> None:
+        now = time.monotonic()
+        if now - self.t0 < self.period:
+            return
+        n = self.proc.counts["processed"]
+        skipped = sum(self.sync.skipped.values()) + sum(self.proc.warn.counts.values())
+        self.rospy.loginfo(
+            "socialnav: %.1f frames/s, %d people in the cost map, %d frames skipped or dropped "
+            "in the last %.0f s",
+            (n - self.n0) / (now - self.t0),
+            len(r.people),
+            skipped - self.skipped0,
+            now - self.t0,
+        )
+        self.t0, self.n0, self.skipped0 = now, n, skipped
+
+
 def _warm_up(detector: Any, model: Any, shape: tuple[int, int] = (480, 640)) -> None:
     """Compile the detector(s) for a VGA image and trace the network before the first frame,
     which would otherwise wait a second or more (an alternating detector's count stays put)."""
@@ -374,6 +400,7 @@ def run_ros1(
     told: set[str] = set()
     jumps = 0
     quiet_since = time.monotonic()
+    status = _Status(rospy, sync, proc)
     try:
         while not rospy.is_shutdown():
             frame = sync.next_frame(0.1)
@@ -400,6 +427,7 @@ def run_ros1(
                 continue
             if sink is not None:
                 sink(r)
+            status.frame(r)
             if r.costmap is not None:
                 with proc.stages("write"):
                     pub_cost.publish(_ros1_grid(rospy, m, r.costmap))
