@@ -309,22 +309,14 @@ def run_ros1(
         LiveError: rospy or the message packages are missing, or the calibration is unreadable.
     """
     from bags.stream import MessageSync
-    from calib.calibfile import read_calibration
-    from calib.errors import CalibError
     from costmap.errors import ModelError
     from costmap.model import load_model
     from perception.errors import PerceptionError
-    from socialnav.pipeline import FrameProcessor, ReplayConfig
+    from socialnav.pipeline import FrameProcessor, ReplayConfig, ReplayError, calibration_file
     from socialnav.replay import make_detector
 
     rospy = _import_rospy()
     m = _ros1_messages(rospy)
-    calibration = None
-    if params.calib is not None:
-        try:
-            calibration = read_calibration(params.calib)
-        except (OSError, CalibError) as err:
-            raise LiveError(str(err)) from err
     cfg = ReplayConfig(
         profile=params.profile,
         calib=params.calib,
@@ -338,6 +330,10 @@ def run_ros1(
             lookahead_ns=round(params.lookahead_ms * 1e6),
         ),
     )
+    try:
+        calibration = calibration_file(cfg)
+    except ReplayError as err:
+        raise LiveError(str(err)) from err
     try:
         detector = make_detector(
             params.detector, params.imgsz, params.conf, params.fast_imgsz, params.full_every

@@ -47,6 +47,7 @@ __all__ = [
     "ReplayConfig",
     "ReplayError",
     "Stages",
+    "calibration_file",
     "replay_recording",
 ]
 
@@ -134,8 +135,13 @@ class _Warnings:
         self.counts[reason] += 1
 
 
-def _calibration_file(cfg: ReplayConfig) -> Calibration | None:
-    """``--calib FILE`` (read before the recording, since it may carry the intrinsics)."""
+def calibration_file(cfg: ReplayConfig) -> Calibration | None:
+    """``--calib FILE`` (read before the recording, since it may carry the intrinsics); None for
+    TF or ``auto``.
+
+    Raises:
+        ReplayError: the file cannot be read.
+    """
     if cfg.calib is None or cfg.calib == "auto":
         return None
     try:
@@ -347,7 +353,7 @@ def replay_recording(
     name = paths[0].name
     t_start = time.perf_counter()
     try:
-        calibration = _calibration_file(cfg)
+        calibration = calibration_file(cfg)
         camera = calibration.camera if calibration is not None else None
         with Recording(
             paths, profile=cfg.profile, topics=cfg.topics, sync=cfg.sync, camera=camera
