@@ -113,8 +113,12 @@ def read_calibration(path: str | Path) -> Calibration:
     path = Path(path)
     try:
         doc = yaml.safe_load(path.read_text(encoding="utf-8"))
-    except (OSError, yaml.YAMLError) as err:
-        msg = f"{path}: cannot read calibration ({err})"
+    except (OSError, UnicodeDecodeError, yaml.YAMLError) as err:
+        # one line: a YAML error's text spans several (the line quoted, a caret)
+        why = str(err).splitlines()[0].strip() if str(err) else type(err).__name__
+        if isinstance(err, yaml.MarkedYAMLError) and err.problem_mark is not None:
+            why = f"{err.problem} at line {err.problem_mark.line + 1}"
+        msg = f"{path}: cannot read calibration ({why})"
         raise CalibError(msg) from err
     if not isinstance(doc, dict) or not isinstance(doc.get("camera_pose"), dict):
         msg = f"{path}: expected a mapping with camera_pose: {{xyz, rpy_deg}}"

@@ -70,3 +70,16 @@ def test_bad_files(tmp_path, text, message):
     f.write_text(text)
     with pytest.raises(CalibError, match=message):
         read_calibration(f)
+
+
+def test_unparsable_file_is_one_line(tmp_path):
+    f = tmp_path / "bad.yaml"
+    f.write_text("robot_frame: base\n.PHONY: demo test\n  x: [\n")
+    with pytest.raises(CalibError) as info:
+        read_calibration(f)
+    assert "\n" not in str(info.value)
+    assert str(info.value).startswith(f"{f}: cannot read calibration (")
+    assert "at line" in str(info.value)
+    f.write_bytes(b"robot_frame: \xff\n")
+    with pytest.raises(CalibError, match="cannot read calibration"):
+        read_calibration(f)
