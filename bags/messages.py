@@ -1,7 +1,17 @@
-"""Building rosbags messages (ROS 1 or ROS 2 flavour) from records, for writing recordings."""
+"""Building ROS messages from records: one duck-typed factory for rosbags (writing recordings),
+rospy and rclpy (publishing live).
+
+The factory looks message classes up by name (``sensor_msgs/msg/Image``): in a rosbags
+typestore, or in the Python message packages of the ROS client library that is installed
+(``sensor_msgs.msg.Image``). The client libraries differ only in their time class and in what
+their array fields take (numpy for rosbags, ``array.array`` for rclpy, bytes or lists for rospy).
+"""
 
 from __future__ import annotations
 
+import array
+import importlib
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -13,29 +23,66 @@ from calib.transform import Transform
 __all__ = ["MessageFactory"]
 
 
+class _Classes:
+    """Message classes by rosbags-style name from the installed Python message packages."""
+
+    def __getitem__(self, name: str) -> type:
+        pkg, _, cls = name.split("/")
+        return getattr(importlib.import_module(f"{pkg}.msg"), cls)
+
+
 class MessageFactory:
-    """Messages of one typestore; ``ros1`` selects ROS 1 field names (``K``, ``seq``).
+    """Messages of one kind; ``ros1`` selects ROS 1 field names (``K``, ``seq``).
 
     Args:
-        typestore: a rosbags typestore (see ``bags.reader.typestore_for``).
-        ros1: whether the store is a ROS 1 one.
+        typestore: a rosbags typestore (see ``bags.reader.typestore_for``), or None for the
+            installed message packages (rospy, rclpy: see ``for_client``).
+        ros1: whether the messages are ROS 1 ones.
+        arrays: what array fields take: ``numpy`` (rosbags), ``array`` (rclpy: array.array),
+            ``python`` (rospy: bytes for uint8, else lists).
+        time: builds a stamp from (seconds, nanoseconds) (rospy.Time); default
+            builtin_interfaces/Time.
     """
 
-    def __init__(self, typestore: Any, ros1: bool) -> None:
+    def __init__(
+        self,
+        typestore: Any,
+        ros1: bool,
+        *,
+        arrays: str = "numpy",
+        time: Callable[[int, int], Any] | None = None,
+    ) -> None:
         self.store = typestore
         self.ros1 = ros1
-        self._t = typestore.types
+        self.arrays = arrays
+        self._t = typestore.types if typestore is not None else _Classes()
+        self._time = time
+
+    @classmethod
+    def for_client(cls, ros1: bool, time: Callable[[int, int], Any] | None = None) -> Any:
+        """A factory of the installed client library's classes: rospy (``ros1``, with
+        ``time=rospy.Time``) or rclpy."""
+        return cls(None, ros1, arrays="python" if ros1 else "array", time=time)
 
     def serialize(self, msg: Any) -> bytes:
-        """Bytes for a bag of this flavour (ROS 1 or CDR)."""
+        """Bytes for a bag of this flavour (ROS 1 or CDR); rosbags messages only."""
         if self.ros1:
             return bytes(self.store.serialize_ros1(msg, msg.__msgtype__))
         return bytes(self.store.serialize_cdr(msg, msg.__msgtype__))
 
+    def _array(self, a: np.ndarray) -> Any:
+        a = np.ascontiguousarray(a)
+        if self.arrays == "numpy":
+            return a
+        if self.arrays == "array":
+            return array.array(a.dtype.char if a.dtype != np.int8 else "b", a.tobytes())
+        return a.tobytes() if a.dtype == np.uint8 else a.tolist()
+
     def time(self, ns: int) -> Any:
-        return self._t["builtin_interfaces/msg/Time"](
-            sec=int(ns // 1_000_000_000), nanosec=int(ns % 1_000_000_000)
-        )
+        sec, nsec = int(ns // 1_000_000_000), int(ns % 1_000_000_000)
+        if self._time is not None:
+            return self._time(sec, nsec)
+        return self._t["builtin_interfaces/msg/Time"](sec=sec, nanosec=nsec)
 
     def header(self, ns: int, frame_id: str) -> Any:
         h = self._t["std_msgs/msg/Header"]
@@ -55,21 +102,21 @@ class MessageFactory:
             encoding=encoding,
             is_bigendian=0,
             step=data.size // h,
-            data=data,
+            data=self._array(data),
         )
 
     def compressed_image(self, ns: int, frame_id: str, payload: bytes, fmt: str) -> Any:
         return self._t["sensor_msgs/msg/CompressedImage"](
             header=self.header(ns, frame_id),
             format=fmt,
-            data=np.frombuffer(payload, dtype=np.uint8),
+            data=self._array(np.frombuffer(payload, dtype=np.uint8)),
         )
 
     def camera_info(self, ns: int, cam: CameraModel) -> Any:
         P = np.zeros((3, 4))
         P[:, :3] = cam.K
         mats = {
-            "D": cam.D.copy(),
+            "D": self._array(np.asarray(cam.D, np.float64)),
             "K": cam.K.ravel().copy(),
             "R": np.eye(3).ravel(),
             "P": P.ravel(),
@@ -103,8 +150,8 @@ class MessageFactory:
             scan_time=0.0,
             range_min=s.range_min,
             range_max=s.range_max,
-            ranges=np.asarray(s.ranges, np.float32),
-            intensities=np.zeros(0, np.float32),
+            ranges=self._array(np.asarray(s.ranges, np.float32)),
+            intensities=self._array(np.zeros(0, np.float32)),
         )
 
     def _vec3(self, v: np.ndarray) -> Any:
@@ -192,5 +239,7 @@ class MessageFactory:
             origin=self.pose(origin),
         )
         return self._t["nav_msgs/msg/OccupancyGrid"](
-            header=self.header(ns, frame_id), info=info, data=np.asarray(values, np.int8)
+            header=self.header(ns, frame_id),
+            info=info,
+            data=self._array(np.asarray(values, np.int8)),
         )

@@ -10,33 +10,30 @@ Malformed messages are skipped and counted in ``Recording.skipped`` with their r
 
 from __future__ import annotations
 
-from collections import Counter, deque
+from collections import Counter
 from collections.abc import Iterator, Sequence
-from dataclasses import dataclass, fields, replace
+from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
-from bags.convert import (
-    camera_info_to_model,
-    compressed_depth_to_array,
-    compressed_image_to_rgb,
-    depth_to_array,
-    image_to_rgb,
-    pose_stamped_to_goal,
-    scan_to_record,
-    stamp_ns,
-    tf_to_transforms,
-)
+from bags.convert import scan_to_record
 from bags.errors import BagError, DecodeError
+from bags.frames import (
+    ROLES,
+    FrameAssembler,
+    Goal,
+    SensorFrame,
+    SyncConfig,
+    decode_pair,
+    feed_tf,
+)
 from calib.camera import CameraModel
-from calib.errors import CalibError
-from calib.records import RgbdFrame, Scan
+from calib.records import Scan
 from calib.tf import TfBuffer
 
 __all__ = [
     "PROFILES",
+    "ROLES",
     "Goal",
     "Recording",
     "SensorFrame",
@@ -224,43 +221,6 @@ def resolve_topics(
     return TopicMap(**chosen)
 
 
-@dataclass(frozen=True)
-class SyncConfig:
-    """How streams are matched.
-
-    Attributes:
-        pair_tolerance_ns: largest stamp difference of an RGB–depth pair (default half a frame
-            at 30 Hz); raise it for sensors whose images are not hardware-synchronised.
-        scan_tolerance_ns: largest stamp difference between a frame and its scan.
-        max_pending: messages buffered per stream before the oldest is given up.
-        lookahead_ns: a frame is handed out once the recording has been read this far past its
-            stamp, so that TF (interpolated at the image's stamp) and the nearest scan are there.
-    """
-
-    pair_tolerance_ns: int = 16_666_667
-    scan_tolerance_ns: int = 100_000_000
-    max_pending: int = 30
-    lookahead_ns: int = 150_000_000
-
-
-@dataclass(frozen=True)
-class Goal:
-    """A navigation goal: stamp [ns], frame and position (2,) [m]."""
-
-    stamp_ns: int
-    frame_id: str
-    xy: np.ndarray
-
-
-@dataclass(frozen=True)
-class SensorFrame:
-    """One synchronised RGB-D frame with the scan nearest in time and the current goal."""
-
-    rgbd: RgbdFrame
-    scan: Scan | None
-    goal: Goal | None
-
-
 class Recording:
     """A recording opened for streaming (a context manager).
 
@@ -273,6 +233,9 @@ class Recording:
         camera: intrinsics to use instead of the recording's camera_info.
         tf_cache_ns: how much TF history to keep.
         require_camera: demand RGB, depth and camera_info topics (False for lidar-only bags).
+        tf_target: hand a frame out once TF places its camera (and ``robot_frame``) in this
+            frame at its stamp (None: the camera pose comes from a calibration).
+        robot_frame: the robot's base frame.
     """
 
     def __init__(
@@ -285,6 +248,8 @@ class Recording:
         camera: CameraModel | None = None,
         tf_cache_ns: int = 30_000_000_000,
         require_camera: bool = True,
+        tf_target: str | None = None,
+        robot_frame: str | None = None,
     ) -> None:
         self.paths = [Path(p) for p in paths]
         self.profile = profile
@@ -292,6 +257,8 @@ class Recording:
         self.sync = sync
         self.camera_override = camera
         self.require_camera = require_camera
+        self.tf_target, self.robot_frame = tf_target, robot_frame
+        self.time_jumps = 0  # a recording is read in time order: stamps going back are skipped
         self.tf = TfBuffer(cache_ns=tf_cache_ns)
         self.skipped: Counter[str] = Counter()
         self.topics = TopicMap()
@@ -360,108 +327,27 @@ class Recording:
                 self._feed_tf(role, msg)
 
     def frames(self) -> Iterator[SensorFrame]:
-        """Synchronised RGB-D frames in time order, with the nearest scan and the current goal."""
+        """Synchronised RGB-D frames in time order, with the nearest scan and the current goal
+        (paired by ``bags.frames.FrameAssembler``, as live streams are)."""
         if self.topics.rgb is None:
             msg = "this recording was opened without camera topics"
             raise BagError(msg)
-        rgb_q: deque[tuple[int, Any]] = deque()
-        depth_q: deque[tuple[int, Any]] = deque()
-        scans: deque[Scan] = deque(maxlen=self.sync.max_pending)
-        camera = self.camera_override
-        goal: Goal | None = None
-        last_stamp = -1
-        newest_depth = -(2**62)
-        clock = -(2**62)  # log time of the newest message read
-        tol = self.sync.pair_tolerance_ns
-        ahead = max(tol, self.sync.lookahead_ns)
-
-        def ready(final: bool) -> Iterator[SensorFrame]:
-            nonlocal last_stamp
-            while rgb_q:
-                s, rgb_msg = rgb_q[0]
-                waiting = newest_depth < s + tol or clock < s + ahead
-                if not final and waiting and len(rgb_q) <= self.sync.max_pending:
-                    return
-                rgb_q.popleft()
-                while depth_q and depth_q[0][0] < s - tol:
-                    depth_q.popleft()
-                if s <= last_stamp:
-                    self.skipped["rgb stamp not after the previous frame"] += 1
-                    continue
-                near = min(depth_q, key=lambda d: abs(d[0] - s), default=None)
-                if near is None or abs(near[0] - s) > tol:
-                    self.skipped["no depth image within the pairing tolerance"] += 1
-                    continue
-                if camera is None:
-                    self.skipped["no camera_info before the image"] += 1
-                    continue
-                frame = decode_pair(s, rgb_msg, near[1], camera, self.skipped)
-                if frame is None:
-                    continue
-                last_stamp = s
-                scan = min(scans, key=lambda sc: abs(sc.stamp_ns - s), default=None)
-                if scan is not None and abs(scan.stamp_ns - s) > self.sync.scan_tolerance_ns:
-                    scan = None
-                yield SensorFrame(frame, scan, goal)
-
-        roles = ("rgb", "depth", "camera_info", "scan", "tf", "tf_static", "goal")
-        for role, t, msg in self._messages(roles):
-            clock = max(clock, t)
-            try:
-                if role in ("tf", "tf_static"):
-                    self._feed_tf(role, msg)
-                elif role == "camera_info":
-                    if self.camera_override is None:
-                        camera = camera_info_to_model(msg)
-                elif role == "scan":
-                    scans.append(scan_to_record(msg))
-                elif role == "goal":
-                    g = pose_stamped_to_goal(msg)
-                    goal = Goal(*g)
-                elif role == "rgb":
-                    rgb_q.append((stamp_ns(msg.header), msg))
-                elif role == "depth":
-                    s = stamp_ns(msg.header)
-                    depth_q.append((s, msg))
-                    newest_depth = max(newest_depth, s)
-                    while len(depth_q) > self.sync.max_pending:
-                        depth_q.popleft()
-            except DecodeError as err:
-                self.skipped[f"{role}: {err}"] += 1
-                continue
-            yield from ready(final=False)
-        yield from ready(final=True)
-
-
-def feed_tf(tf: TfBuffer, msg: Any, static: bool, skipped: Counter[str]) -> None:
-    """Add a TFMessage's transforms to ``tf``; rejected ones are counted in ``skipped``."""
-    for parent, child, stamp, tr in tf_to_transforms(msg):
-        try:
-            tf.set_transform(parent, child, stamp, tr, static=static)
-        except CalibError as err:
-            skipped[f"tf: {err}"] += 1
-
-
-def decode_pair(
-    stamp: int, rgb_msg: Any, depth_msg: Any, camera: CameraModel, skipped: Counter[str]
-) -> RgbdFrame | None:
-    """An RgbdFrame from colour and depth messages (raw or compressed); None, with the reason
-    counted in ``skipped``, when they cannot be decoded or their sizes differ."""
-    try:
-        if hasattr(rgb_msg, "encoding"):
-            rgb = image_to_rgb(rgb_msg)
-        else:
-            rgb = compressed_image_to_rgb(rgb_msg)
-        if hasattr(depth_msg, "encoding"):
-            depth = depth_to_array(depth_msg)
-        else:
-            depth = compressed_depth_to_array(depth_msg)
-    except DecodeError as err:
-        skipped[f"image: {err}"] += 1
-        return None
-    if rgb.shape[:2] != depth.shape or rgb.shape[:2] != (camera.height, camera.width):
-        skipped["image sizes of rgb, depth and camera_info differ"] += 1
-        return None
-    if not camera.frame_id:
-        camera = replace(camera, frame_id=str(rgb_msg.header.frame_id).lstrip("/"))
-    return RgbdFrame(stamp, rgb, depth, camera)
+        asm = FrameAssembler(
+            self.sync,
+            self.tf,
+            self.skipped,
+            camera=self.camera_override,
+            tf_target=self.tf_target,
+            robot_frame=self.robot_frame,
+        )
+        queue = asm.rgb
+        for role, _, msg in self._messages(ROLES):
+            asm.add(role, msg)
+            while queue and (len(queue) > self.sync.max_pending or asm.decided(queue[0])):
+                frame = asm.pair(queue.popleft())
+                if frame is not None:
+                    yield frame
+        while queue:
+            frame = asm.pair(queue.popleft())
+            if frame is not None:
+                yield frame

@@ -22,7 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from socialnav.demo import sample_recording
-from socialnav.live import start_ros1_master
+from tests.middleware import start_ros1_master
 
 PLAYER = Path(__file__).with_name("ros1_play.py")
 

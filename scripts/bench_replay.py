@@ -27,9 +27,10 @@ from bags.sample import SampleWorld, read_ground_truth
 from costmap.evaluate import check_path, plan_scene
 from costmap.model import load_model
 from costmap.scenes import Scene
+from socialnav.config import FULL_EVERY
 from socialnav.demo import sample_recording
 from socialnav.pipeline import FrameResult, replay_recording
-from socialnav.replay import FULL_EVERY, make_detector
+from socialnav.replay import make_detector
 from socialnav.sample import person_sprites
 
 MATCH = 0.6

@@ -9,8 +9,9 @@ import sys
 import time
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
-from socialnav.replay import FULL_EVERY
+from socialnav.config import FULL_EVERY
 
 __all__ = ["main"]
 
@@ -162,8 +163,30 @@ def _parse_topics(items: list[str]) -> dict[str, str]:
     return out
 
 
+def _flag(key: str) -> str:
+    return "--" + key.replace("_", "-")
+
+
+def _config(args: argparse.Namespace) -> Any:
+    """The pipeline's configuration: the params file (``--params``), then the flags given."""
+    from socialnav.config import KEYS, ConfigError, read_config
+
+    flags = {k: getattr(args, k) for k in KEYS if getattr(args, k, None) is not None}
+    if getattr(args, "topic", None):
+        flags["topics"] = _parse_topics(args.topic)
+    if getattr(args, "goal", None) is not None:
+        flags["goal"] = _parse_goal(args.goal)
+    try:
+        base = read_config(args.params)
+        if "topics" in flags:
+            flags["topics"] = {**base.topics, **flags["topics"]}
+        return base.from_mapping(flags, "command line", name=_flag, base=base)
+    except ConfigError as err:
+        raise UserError(str(err)) from err
+
+
 def _cmd_replay(args: argparse.Namespace) -> int:
-    from socialnav.replay import ReplayJob, run_replays
+    from socialnav.replay import run_replays
 
     bags = [Path(b) for b in args.bag]
     for b in bags:
@@ -171,39 +194,9 @@ def _cmd_replay(args: argparse.Namespace) -> int:
             raise UserError(f"recording not found: {b}")
         if not (b.is_file() or (b / "metadata.yaml").is_file()):
             raise UserError(f"{b} is neither a ROS 1 .bag file nor a ROS 2 bag folder")
-    if args.calib not in (None, "auto") and not Path(args.calib).is_file():
-        raise UserError(f"calibration file not found: {args.calib}")
-    for name in ("imgsz", "fast_imgsz"):
-        size = getattr(args, name)
-        if size <= 0 or size % 32:
-            opt = "--" + name.replace("_", "-")
-            raise UserError(f"{opt} must be a positive multiple of 32, not {size}")
-    if args.full_every < 1:
-        raise UserError(f"--full-every must be 1 or more, not {args.full_every}")
-    if not 0.0 < args.conf < 1.0:
-        raise UserError(f"--conf must be between 0 and 1, not {args.conf:g}")
-    if args.pair_tolerance is not None and not args.pair_tolerance >= 0:
-        raise UserError(f"--pair-tolerance must be 0 ms or more, not {args.pair_tolerance:g}")
-    job = ReplayJob(
-        out=Path(args.out),
-        profile=args.profile,
-        topics=_parse_topics(args.topic),
-        calib=args.calib,
-        goal_xy=_parse_goal(args.goal),
-        world_frame=args.world_frame,
-        every=args.every,
-        rerun=Path(args.rerun) if args.rerun else None,
-        force=args.force,
-        backend=args.detector,
-        imgsz=args.imgsz,
-        conf=args.conf,
-        fast_imgsz=args.fast_imgsz,
-        full_every=args.full_every,
-        model=args.model,
-        pair_tolerance_ms=args.pair_tolerance,
-    )
+    cfg = _config(args)
     try:
-        summaries = run_replays(bags, job, jobs=args.jobs)
+        summaries = run_replays(bags, Path(args.out), cfg, force=args.force, jobs=args.jobs)
     except ValueError as err:
         raise UserError(str(err)) from err
     return 0 if all("error" not in s for s in summaries) else 2
@@ -231,25 +224,22 @@ def _cmd_sample_bag(args: argparse.Namespace) -> int:
 
 
 def _cmd_live(args: argparse.Namespace) -> int:
-    from socialnav.live import LiveError, read_params, run_ros1
+    from socialnav.live import LiveError, run_live
 
     if args.max_frames is not None and args.max_frames < 1:
         raise UserError(f"--max-frames must be 1 or more, not {args.max_frames}")
+    cfg = _config(args)
     try:
-        params = read_params(args.params)
-        if args.ros2:
-            raise LiveError(
-                "the ROS 2 node is not implemented yet; run --ros1, or record a bag and use "
-                "socialnav replay"
-            )
-        summary = run_ros1(params, max_frames=args.max_frames)
+        summary = run_live(cfg, ros1=args.ros1, max_frames=args.max_frames, ros_args=args.ros_args)
     except LiveError as err:
         raise UserError(str(err)) from err
     f = summary["frames"]
     why = f" {summary['skipped']}" if summary["skipped"] else ""
     print(
         f"socialnav live: {f['processed']} frames processed, {f['costmaps']} cost maps published, "
-        f"{f['skipped']} skipped{why}, {summary['fps']} frames/s from the first frame to the end",
+        f"{f['skipped']} skipped{why}, {summary['tracks']} people tracked, "
+        f"{summary['tracking_restarts']} tracking restarts, {summary['fps']} frames/s from the "
+        "first frame to the end",
         file=sys.stderr,
     )
     return 0
@@ -260,6 +250,70 @@ def _cmd_demo(args: argparse.Namespace) -> int:
 
     run_demo(Path(args.out))
     return 0
+
+
+def _pipeline_options(p: argparse.ArgumentParser, live: bool = False) -> None:
+    """The pipeline's options (``socialnav.config``): flags override the params file."""
+    p.add_argument("--params", help="params YAML (the options below, with _ for -)")
+    p.add_argument(
+        "--profile",
+        choices=["auto", "tiago-ros1", "tiago-ros2"],
+        help="topic defaults (default: auto: "
+        + ("TIAGo's of the node's ROS version)" if live else "detected)"),
+    )
+    p.add_argument(
+        "--topic", action="append", default=[], metavar="ROLE=TOPIC", help="override a topic"
+    )
+    p.add_argument("--calib", help="calibration YAML, or 'auto' (floor estimate); default: TF")
+    p.add_argument("--goal", help="goal X,Y in the world frame (default: the goal topic)")
+    p.add_argument("--world-frame", dest="world_frame", help="fixed frame (default: odom)")
+    p.add_argument("--robot-frame", dest="robot_frame", help="base frame (default: base_footprint)")
+    p.add_argument("--every", type=int, help="run the network every N frames (default: 1)")
+    p.add_argument(
+        "--detector",
+        choices=["auto", "pytorch", "openvino", "onnx"],
+        help="detector backend (default: the fastest installed)",
+    )
+    p.add_argument("--imgsz", type=int, help="detector image size (default: 640)")
+    p.add_argument(
+        "--fast-imgsz",
+        dest="fast_imgsz",
+        type=int,
+        help="detector image size between full-size frames (default: 320)",
+    )
+    p.add_argument(
+        "--full-every",
+        dest="full_every",
+        type=int,
+        metavar="N",
+        help=f"detect at --imgsz every N frames, at --fast-imgsz between (default: {FULL_EVERY};"
+        " 1: always)",
+    )
+    p.add_argument("--conf", type=float, help="detector confidence (default: 0.25)")
+    p.add_argument("--model", help="social cost model weights (default: the shipped model)")
+    p.add_argument(
+        "--pair-tolerance-ms",
+        "--pair-tolerance",
+        dest="pair_tolerance_ms",
+        type=float,
+        metavar="MS",
+        help="largest colour-depth stamp difference of a frame [ms] (default: 16.7)",
+    )
+    p.add_argument(
+        "--scan-tolerance-ms",
+        dest="scan_tolerance_ms",
+        type=float,
+        metavar="MS",
+        help="largest image-scan stamp difference [ms] (default: 100)",
+    )
+    if live:
+        p.add_argument(
+            "--max-wait-ms",
+            dest="max_wait_ms",
+            type=float,
+            metavar="MS",
+            help="longest wait for an image's depth, scan and TF [ms] (default: 500)",
+        )
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -302,54 +356,26 @@ def _parser() -> argparse.ArgumentParser:
     r = sub.add_parser("replay", help="replay recordings: people, tracks and social cost maps")
     r.add_argument("bag", nargs="+", help="recordings: ROS 1 .bag files or ROS 2 bag folders")
     r.add_argument("--out", required=True, help="output folder (DIR/<name>/ with several bags)")
-    r.add_argument("--profile", default="auto", choices=["auto", "tiago-ros1", "tiago-ros2"])
-    r.add_argument(
-        "--topic", action="append", default=[], metavar="ROLE=TOPIC", help="override a topic"
-    )
-    r.add_argument("--calib", help="calibration YAML, or 'auto' (floor estimate); default: TF")
-    r.add_argument("--goal", help="goal X,Y in the world frame (default: the goal topic)")
-    r.add_argument("--world-frame", default="odom", help="fixed frame (default: odom)")
-    r.add_argument("--rerun", help="write a rerun recording (.rrd) per bag")
-    r.add_argument("--every", type=int, default=1, help="run the network every N frames")
     r.add_argument("--jobs", type=int, default=1, help="recordings replayed in parallel")
-    r.add_argument(
-        "--detector",
-        default="auto",
-        choices=["auto", "pytorch", "openvino", "onnx"],
-        help="detector backend (default: the fastest installed)",
-    )
-    r.add_argument("--imgsz", type=int, default=640, help="detector image size (default: 640)")
-    r.add_argument(
-        "--fast-imgsz",
-        type=int,
-        default=320,
-        help="detector image size between full-size frames (default: 320)",
-    )
-    r.add_argument(
-        "--full-every",
-        type=int,
-        default=FULL_EVERY,
-        metavar="N",
-        help=f"detect at --imgsz every N frames, at --fast-imgsz between (default: {FULL_EVERY};"
-        " 1: always)",
-    )
-    r.add_argument("--conf", type=float, default=0.25, help="detector confidence (default: 0.25)")
-    r.add_argument("--model", help="social cost model weights (default: the shipped model)")
-    r.add_argument(
-        "--pair-tolerance",
-        type=float,
-        metavar="MS",
-        help="largest colour-depth stamp difference of a frame [ms] (default: 16.7)",
-    )
     r.add_argument("--force", action="store_true", help="replace existing outputs")
+    r.add_argument(
+        "--rerun", help="write a rerun recording (.rrd; a folder: one per bag), or a viewer URL"
+    )
+    _pipeline_options(r)
     r.set_defaults(func=_cmd_replay)
 
-    v = sub.add_parser("live", help="run as a ROS node on the robot (social cost maps live)")
+    v = sub.add_parser(
+        "live",
+        help="run as a ROS node on the robot (social cost maps live)",
+        description="Options after --ros-args go to ROS 2 (-p NAME:=VALUE, --params-file F, "
+        "-r __node:=NAME); NAME:=VALUE arguments (roslaunch's) to ROS 1.",
+    )
     ros = v.add_mutually_exclusive_group(required=True)
     ros.add_argument("--ros1", action="store_true", help="a ROS 1 node (rospy)")
-    ros.add_argument("--ros2", action="store_true", help="a ROS 2 node (not implemented yet)")
-    v.add_argument("--params", help="parameters YAML (topics, frames, detector, goal …)")
+    ros.add_argument("--ros2", action="store_true", help="a ROS 2 node (rclpy)")
     v.add_argument("--max-frames", type=int, help="stop after processing this many frames")
+    v.add_argument("--rerun", help="write a rerun recording (.rrd) or stream to a viewer URL")
+    _pipeline_options(v, live=True)
     v.set_defaults(func=_cmd_live)
 
     b = sub.add_parser("sample-bag", help="write the synthetic TIAGo sample recording")
@@ -390,7 +416,18 @@ def _parser() -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point; returns the exit status (2 for bad input, with one line on stderr)."""
+    argv = list(sys.argv[1:] if argv is None else argv)
+    ros_args: list[str] = []
+    if argv[:1] == ["live"]:
+        # ROS's own arguments: everything from --ros-args (ROS 2), NAME:=VALUE remaps (ROS 1,
+        # as roslaunch appends __name:= and __log:=)
+        if "--ros-args" in argv:
+            k = argv.index("--ros-args")
+            argv, ros_args = argv[:k], argv[k:]
+        ros_args = [a for a in argv if ":=" in a] + ros_args
+        argv = [a for a in argv if ":=" not in a]
     args = _parser().parse_args(argv)
+    args.ros_args = ros_args
     for name in (
         "n",
         "samples",
@@ -399,9 +436,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         "workers",
         "threads",
         "frames",
-        "every",
         "jobs",
-        "imgsz",
     ):
         value = getattr(args, name, None)
         if value is not None and value < (0 if name == "workers" else 1):

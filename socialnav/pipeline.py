@@ -1,4 +1,7 @@
-"""The replay pipeline: recording → perception → tracking → social cost map → outputs.
+"""The one run loop: a source of frames → ``FrameProcessor`` (perception → tracking → social
+cost map) → sinks. Replay and the live nodes differ only in their source (a ``Recording``, or a
+``MessageSync`` fed by rospy or rclpy) and their sinks (output bag and tracks.jsonl, or ROS
+publishers; rerun for both): ``run_frames`` drives them all.
 
 ``replay_recording`` streams one recording (bounded memory) and writes, under a temporary name
 renamed only when complete:
@@ -20,15 +23,16 @@ import shutil
 import sys
 import time
 from collections import Counter
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from contextlib import contextmanager
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 
-from bags.reader import Recording, SensorFrame, SyncConfig
+from bags.frames import SensorFrame
+from bags.reader import Recording
 from bags.writer import OutputBag, publish, staging_dir
 from calib.calibfile import Calibration, read_calibration
 from calib.errors import CalibError, TfLookupError
@@ -38,53 +42,30 @@ from calib.transform import Transform
 from costmap.grid import GRID, SocialCostmap, rasterize
 from costmap.model import CostModel
 from perception.detector import Detections, Detector
-from perception.localize import LocalizeConfig, localize
-from tracking.tracker import CONFIRMED, MEMORY, Track, Tracker, TrackerConfig, TrackingError
+from perception.localize import localize
+from socialnav.config import Config
+from tracking.tracker import CONFIRMED, MEMORY, Track, Tracker, TrackingError
 
 __all__ = [
+    "BagSink",
     "FrameProcessor",
     "FrameResult",
-    "ReplayConfig",
+    "FrameSource",
     "ReplayError",
+    "Sink",
     "Stages",
+    "TracksSink",
     "calibration_file",
     "replay_recording",
+    "run_frames",
 ]
 
 STAGES = ("decode", "pose", "detect", "localise", "track", "grid", "network", "write")
+_HALF_WINDOW = GRID.size * GRID.resolution / 2  # the grid reaches this far from the robot [m]
 
 
 class ReplayError(Exception):
     """A recording cannot be replayed at all (printed as one line by the CLI)."""
-
-
-@dataclass(frozen=True)
-class ReplayConfig:
-    """What to replay and how.
-
-    Attributes:
-        profile: topic profile (``auto``, ``tiago-ros1``, ``tiago-ros2``).
-        topics: role → topic overrides.
-        calib: a calibration YAML file, ``"auto"`` (floor estimate), or None (use TF).
-        goal_xy: goal in the world frame, overriding the recording's goal topic.
-        world_frame: the fixed frame of tracks and cost maps.
-        robot_frame: the robot's base frame (the grid's centre).
-        every: run the network on every N-th processed frame.
-        sync: stream matching.
-        localize: perception's localisation parameters.
-        tracker: tracking parameters.
-    """
-
-    profile: str = "auto"
-    topics: dict[str, str] = field(default_factory=dict)
-    calib: str | None = None
-    goal_xy: tuple[float, float] | None = None
-    world_frame: str = "odom"
-    robot_frame: str = "base_footprint"
-    every: int = 1
-    sync: SyncConfig = SyncConfig()
-    localize: LocalizeConfig = LocalizeConfig()
-    tracker: TrackerConfig = TrackerConfig()
 
 
 class Stages:
@@ -107,7 +88,8 @@ class FrameResult:
     """Everything the pipeline knows after one frame (handed to sinks such as rerun).
 
     ``people`` (n, 2) are the confirmed and remembered tracks the cost map was made from, in
-    the world frame; ``costmap`` is None on frames where the network did not run.
+    the world frame; ``costmap`` is None on frames where the network did not run; ``goal_xy``
+    is the goal the network was given (None without one, or when it lies outside the grid).
     """
 
     frame: SensorFrame
@@ -123,19 +105,19 @@ class FrameResult:
 
 
 class _Warnings:
-    """Skip reasons, counted; each printed once."""
+    """Skip reasons, counted; each told once."""
 
-    def __init__(self, name: str, quiet: bool) -> None:
-        self.name, self.quiet = name, quiet
+    def __init__(self, name: str, quiet: bool, log: Callable[[str], None]) -> None:
+        self.name, self.quiet, self.log = name, quiet, log
         self.counts: Counter[str] = Counter()
 
     def __call__(self, reason: str) -> None:
         if reason not in self.counts and not self.quiet:
-            print(f"warning: {self.name}: {reason} (skipping such frames)", file=sys.stderr)
+            self.log(f"warning: {self.name}: {reason} (skipping such frames)")
         self.counts[reason] += 1
 
 
-def calibration_file(cfg: ReplayConfig) -> Calibration | None:
+def calibration_file(cfg: Config) -> Calibration | None:
     """``--calib FILE`` (read before the recording, since it may carry the intrinsics); None for
     TF or ``auto``.
 
@@ -150,7 +132,7 @@ def calibration_file(cfg: ReplayConfig) -> Calibration | None:
         raise ReplayError(str(err)) from err
 
 
-def _floor_calibration(cfg: ReplayConfig, rec: Recording) -> Calibration:
+def _floor_calibration(cfg: Config, rec: Recording) -> Calibration:
     """``--calib auto``: the camera pose from the floor in the first frames."""
     from socialnav.calibrate import calibrate
 
@@ -201,7 +183,7 @@ class FrameProcessor:
         self,
         detector: Detector,
         model: CostModel,
-        cfg: ReplayConfig = ReplayConfig(),
+        cfg: Config = Config(),
         calibration: Calibration | None = None,
         *,
         name: str = "live",
@@ -209,19 +191,27 @@ class FrameProcessor:
     ) -> None:
         self.detector, self.model, self.cfg, self.calibration = detector, model, cfg, calibration
         self.name, self.quiet = name, quiet
+        self.log: Callable[[str], None] = lambda text: print(text, file=sys.stderr)
         self.world = cfg.robot_frame if calibration is not None else cfg.world_frame
-        self.warn = _Warnings(name, quiet)
+        self.warn = _Warnings(name, quiet, lambda text: self.log(text))
         self.stages = Stages()
         self.tracker = Tracker(cfg.tracker)
         self.counts: Counter[str] = Counter()
         self.rejected: Counter[str] = Counter()
         self.ids: set[int] = set()
         self.had_goal = False
-        self._told_no_goal = False
+        self._told_no_goal = self._told_far_goal = False
+
+    def note(self, text: str) -> None:
+        """Tell the user something once (stderr, or the node's logger when set)."""
+        if not self.quiet:
+            self.log(f"note: {self.name}: {text}")
 
     def restart_tracking(self) -> None:
-        """Forget every track (time jumped back: a looped bag, a simulator reset)."""
-        self.tracker = Tracker(self.cfg.tracker)
+        """Forget every track (time jumped back: a looped bag, a simulator reset); ids go on
+        from where they were, so the run's counts stay right."""
+        self.tracker.reset()
+        self.counts["tracking restarts"] += 1
 
     def process(self, frame: SensorFrame, tf: TfBuffer) -> FrameResult | None:
         """Run one frame; None when it is skipped (the reason is counted in ``warn``)."""
@@ -268,11 +258,23 @@ class FrameProcessor:
         self.had_goal = self.had_goal or goal is not None
         if goal is None and not self._told_no_goal and not self.quiet:
             self._told_no_goal = True
-            print(
-                f"note: {self.name}: no goal yet (no --goal, none on the goal topic): "
-                "no queue can be recognised until there is one",
-                file=sys.stderr,
+            self.note(
+                "no goal yet (no --goal, none on the goal topic): no queue can be recognised "
+                "until there is one"
             )
+        if goal is not None and np.abs(goal - robot_xy).max() >= _HALF_WINDOW:
+            # outside the grid the network cannot see it: maps as without a goal (groups are
+            # still found, no queue is recognised) until the robot comes within reach
+            self.counts["goal outside the grid"] += 1
+            if not self._told_far_goal:
+                self._told_far_goal = True
+                self.note(
+                    f"the goal ({goal[0]:.1f}, {goal[1]:.1f}) is "
+                    f"{np.linalg.norm(goal - robot_xy):.1f} m from the robot, outside the "
+                    f"{2 * _HALF_WINDOW:g} m grid: cost maps ignore it (no queue recognised) "
+                    "while it is"
+                )
+            goal = None
         people = np.array([t.xy for t in tracks if t.state in (CONFIRMED, MEMORY)]).reshape(-1, 2)
         costmap = None
         if (self.counts["processed"] - 1) % cfg.every == 0:
@@ -306,9 +308,11 @@ class FrameProcessor:
             "observations": counts["observations"],
             "boxes_rejected": dict(self.rejected),
             "tracks": len(self.ids),
+            "tracking_restarts": counts["tracking restarts"],
+            "frames_goal_outside_grid": counts["goal outside the grid"],
             "memories_cleared_by_lidar": len(self.tracker.cleared),
             "goal": "given"
-            if self.cfg.goal_xy
+            if self.cfg.goal
             else ("from the recording" if self.had_goal else "none (no queue can be recognised)"),
             "seconds": {k: round(self.stages.seconds[k], 4) for k in STAGES},
             "wall_seconds": round(wall, 3),
@@ -316,17 +320,92 @@ class FrameProcessor:
         }
 
 
+class FrameSource(Protocol):
+    """Synchronised frames with the TF buffer that places them (a ``Recording``, or a live
+    ``MessageSync`` behind a generator); ``time_jumps`` counts restarts of its clock."""
+
+    tf: TfBuffer
+    skipped: Counter[str]
+    time_jumps: int
+
+    def frames(self) -> Iterable[SensorFrame]: ...
+
+
+Sink = Callable[[FrameResult], None]
+
+
+def run_frames(
+    source: FrameSource,
+    proc: FrameProcessor,
+    sinks: Sequence[Sink],
+    *,
+    max_frames: int | None = None,
+    source_stage: str = "decode",
+) -> None:
+    """The run loop of replay and the live nodes: each frame of ``source`` through ``proc``,
+    each result to every sink (timed as ``write``), until the source ends or ``max_frames``
+    frames were processed. When the source's clock jumps back, the tracks restart.
+
+    ``source_stage`` names the stage the source's time counts as (``decode`` for recordings;
+    live sources wait for the camera, which is no stage).
+    """
+    frames = iter(source.frames())
+    jumps = source.time_jumps
+    while True:
+        with proc.stages(source_stage):
+            frame = next(frames, None)
+        if frame is None:
+            return
+        if source.time_jumps != jumps:
+            jumps = source.time_jumps
+            proc.restart_tracking()
+        r = proc.process(frame, source.tf)
+        if r is None:
+            continue
+        with proc.stages("write"):
+            for sink in sinks:
+                sink(r)
+        if max_frames is not None and proc.counts["processed"] >= max_frames:
+            return
+
+
+class BagSink:
+    """Writes each cost map and its people into an ``OutputBag``."""
+
+    def __init__(self, bag: OutputBag) -> None:
+        self.bag = bag
+
+    def __call__(self, r: FrameResult) -> None:
+        c = r.costmap
+        if c is None:
+            return
+        self.bag.write_costmap(
+            c.stamp_ns, c.frame_id, c.origin_xy, c.resolution, c.to_occupancy_values()
+        )
+        self.bag.write_people(c.stamp_ns, c.frame_id, r.people)
+
+
+class TracksSink:
+    """One ``tracks.jsonl`` line per processed frame (DESIGN.md)."""
+
+    def __init__(self, file: Any, world: str) -> None:
+        self.file, self.world = file, world
+
+    def __call__(self, r: FrameResult) -> None:
+        self.file.write(_track_line(r.frame.rgbd.stamp_ns, self.world, r.tracks) + "\n")
+
+
 def replay_recording(
     paths: list[Path],
     out: Path,
     detector: Detector,
     model: CostModel,
-    cfg: ReplayConfig = ReplayConfig(),
+    cfg: Config = Config(),
     *,
     force: bool = False,
     progress: bool = True,
     quiet: bool = False,
-    sink: Callable[[FrameResult], None] | None = None,
+    sink: Sink | None = None,
     max_frames: int | None = None,
 ) -> dict[str, Any]:
     """Replay one recording into ``out`` (see the module docstring); returns the summary.
@@ -356,46 +435,29 @@ def replay_recording(
         calibration = calibration_file(cfg)
         camera = calibration.camera if calibration is not None else None
         with Recording(
-            paths, profile=cfg.profile, topics=cfg.topics, sync=cfg.sync, camera=camera
+            paths,
+            profile=cfg.profile,
+            topics=cfg.topics,
+            sync=cfg.sync,
+            camera=camera,
+            tf_target=None if cfg.calib is not None else cfg.world_frame,
+            robot_frame=cfg.robot_frame,
         ) as rec:
             if cfg.calib == "auto":
                 calibration = _floor_calibration(cfg, rec)
             proc = FrameProcessor(detector, model, cfg, calibration, name=name, quiet=quiet)
-            stages, world = proc.stages, proc.world
             bar = tqdm(desc=name, unit="frame", disable=not progress, leave=True)
+
+            def count(r: FrameResult) -> None:
+                bar.update(1)
+                bar.set_postfix(people=sum(t.state != "tentative" for t in r.tracks), refresh=False)
+
             with (
                 OutputBag(tmp / "bag", inputs=tuple(paths)) as bag,
                 open(tmp / "tracks.jsonl", "w") as tracks_file,
             ):
-                frames = rec.frames()
-                while True:
-                    with stages("decode"):
-                        frame = next(frames, None)
-                    if frame is None:
-                        break
-                    r = proc.process(frame, rec.tf)
-                    if r is None:
-                        continue
-                    stamp = frame.rgbd.stamp_ns
-                    with stages("write"):
-                        if r.costmap is not None:
-                            bag.write_costmap(
-                                stamp,
-                                world,
-                                r.costmap.origin_xy,
-                                r.costmap.resolution,
-                                r.costmap.to_occupancy_values(),
-                            )
-                            bag.write_people(stamp, world, r.people)
-                        tracks_file.write(_track_line(stamp, world, r.tracks) + "\n")
-                    if sink is not None:
-                        sink(r)
-                    bar.update(1)
-                    bar.set_postfix(
-                        people=sum(t.state != "tentative" for t in r.tracks), refresh=False
-                    )
-                    if max_frames is not None and proc.counts["processed"] >= max_frames:
-                        break
+                sinks = [BagSink(bag), TracksSink(tracks_file, proc.world), count]
+                run_frames(rec, proc, [*sinks, *([sink] if sink else [])], max_frames=max_frames)
                 bar.close()
                 skipped = Counter(rec.skipped)
         summary = {
@@ -414,7 +476,7 @@ def _camera_pose(
     tf: TfBuffer,
     frame: SensorFrame,
     calibration: Calibration | None,
-    cfg: ReplayConfig,
+    cfg: Config,
     world: str,
     warn: _Warnings,
 ) -> tuple[Transform, np.ndarray, Transform | None] | None:
@@ -439,24 +501,28 @@ def _camera_pose(
         else:
             warn(f"no camera pose: {type(err).__name__}")
         return None
-    scan_pose = _scan_pose(tf, frame.scan, world)
+    scan_pose = _scan_pose(tf, frame.scan, world, stamp)
     return world_from_camera, robot.translation[:2].copy(), scan_pose
 
 
-def _scan_pose(tf: TfBuffer, scan: Scan | None, world: str) -> Transform | None:
+def _scan_pose(tf: TfBuffer, scan: Scan | None, world: str, image_ns: int) -> Transform | None:
+    """The scanner at the scan's stamp; at the image's when TF does not reach the scan's yet
+    (a frame is handed on as soon as its camera is placed; the scan is within tolerance)."""
     if scan is None:
         return None
-    try:
-        return tf.lookup(world, scan.frame_id, scan.stamp_ns)
-    except TfLookupError:
-        return None
+    for ns in (scan.stamp_ns, image_ns):
+        try:
+            return tf.lookup(world, scan.frame_id, ns)
+        except TfLookupError:
+            continue
+    return None
 
 
-def _goal(tf: TfBuffer, frame: SensorFrame, cfg: ReplayConfig, world: str) -> np.ndarray | None:
+def _goal(tf: TfBuffer, frame: SensorFrame, cfg: Config, world: str) -> np.ndarray | None:
     """The goal in the world frame: ``--goal``, or the recording's, moved into the world frame
     by TF when it was given in another one (None when it cannot be)."""
-    if cfg.goal_xy is not None:
-        return np.asarray(cfg.goal_xy, dtype=np.float64)
+    if cfg.goal is not None:
+        return np.asarray(cfg.goal, dtype=np.float64)
     g = frame.goal
     if g is None:
         return None

@@ -5,42 +5,14 @@ from __future__ import annotations
 import json
 import sys
 from concurrent.futures import ProcessPoolExecutor
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 from bags.errors import BagError
+from socialnav.config import FULL_EVERY, Config
 
-__all__ = ["FULL_EVERY", "ReplayJob", "format_summary", "make_detector", "run_replays"]
-
-
-#: The detector runs at the full image size every this many frames, at the fast size between
-#: (scripts/bench_replay.py: 15.6 instead of 8.7 frames/s, the queue joined on 97.9 % of frames;
-#: scripts/bench_tracking.py: 0 id switches, 0 frames lost, as at full size on every frame; with
-#: 6 the farthest queued person is never confirmed).
-FULL_EVERY = 4
-
-
-@dataclass(frozen=True)
-class ReplayJob:
-    """The command line's options (picklable, for worker processes)."""
-
-    out: Path
-    profile: str = "auto"
-    topics: dict[str, str] = field(default_factory=dict)
-    calib: str | None = None
-    goal_xy: tuple[float, float] | None = None
-    world_frame: str = "odom"
-    every: int = 1
-    rerun: Path | None = None
-    force: bool = False
-    backend: str = "auto"
-    imgsz: int = 640
-    conf: float = 0.25
-    fast_imgsz: int = 320
-    full_every: int = FULL_EVERY
-    model: str | None = None
-    pair_tolerance_ms: float | None = None
+__all__ = ["format_summary", "make_detector", "run_replays"]
 
 
 def make_detector(
@@ -66,36 +38,39 @@ def _rrd_path(rerun: Path, bag: Path, several: bool) -> Path:
     return rerun.with_name(f"{rerun.stem}-{bag.name}.rrd") if several else rerun
 
 
-def _one(
-    bag: Path, out: Path, job: ReplayJob, progress: bool, quiet: bool, several: bool = False
-) -> dict[str, Any]:
-    from costmap.model import load_model
-    from socialnav.pipeline import ReplayConfig, ReplayError, replay_recording
+@dataclass(frozen=True)
+class _Job:
+    """One recording's replay (picklable, for worker processes)."""
 
-    cfg = ReplayConfig(
-        profile=job.profile,
-        topics=dict(job.topics),
-        calib=job.calib,
-        goal_xy=job.goal_xy,
-        world_frame=job.world_frame,
-        every=job.every,
-    )
-    if job.pair_tolerance_ms is not None:
-        ns = round(job.pair_tolerance_ms * 1e6)
-        cfg = replace(cfg, sync=replace(cfg.sync, pair_tolerance_ns=ns))
+    bag: Path
+    out: Path
+    cfg: Config
+    force: bool
+    rerun: str | None  # a file or folder, or a viewer's address
+    several: bool
+
+
+def _one(job: _Job, progress: bool, quiet: bool) -> dict[str, Any]:
+    from costmap.model import load_model
+    from socialnav.pipeline import ReplayError, replay_recording
+
+    cfg, bag = job.cfg, job.bag
     sink = None
     rrd = None
     try:
-        detector = make_detector(job.backend, job.imgsz, job.conf, job.fast_imgsz, job.full_every)
-        model = load_model(job.model)
+        detector = make_detector(cfg.detector, cfg.imgsz, cfg.conf, cfg.fast_imgsz, cfg.full_every)
+        model = load_model(cfg.model)
         if job.rerun is not None:
             from socialnav.viz import RerunSink
 
-            rrd = _rrd_path(job.rerun, bag, several)
-            sink = RerunSink(rrd, bag.name)
+            if "://" in job.rerun:
+                sink = RerunSink(None, bag.name, url=job.rerun)
+            else:
+                rrd = _rrd_path(Path(job.rerun), bag, job.several)
+                sink = RerunSink(rrd, bag.name)
         summary = replay_recording(
             [bag],
-            out,
+            job.out,
             detector,
             model,
             cfg,
@@ -109,9 +84,11 @@ def _one(
     finally:
         if sink is not None:
             sink.close()
-    summary["output"] = str(out)
+    summary["output"] = str(job.out)
     if rrd is not None:
         summary["rerun"] = str(rrd)
+    elif job.rerun is not None:
+        summary["rerun"] = job.rerun
     return summary
 
 
@@ -136,25 +113,29 @@ def format_summary(s: dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
-def run_replays(bags: list[Path], job: ReplayJob, jobs: int = 1) -> list[dict[str, Any]]:
-    """Replay each recording into ``job.out`` (one) or ``job.out/<name>/`` (several)."""
+def run_replays(
+    bags: list[Path], out: Path, cfg: Config = Config(), *, force: bool = False, jobs: int = 1
+) -> list[dict[str, Any]]:
+    """Replay each recording into ``out`` (one) or ``out/<name>/`` (several), with the rerun
+    recording ``cfg.rerun`` names (a file, a folder, or a viewer's address)."""
     names = [b.name for b in bags]
     if len(set(names)) != len(names):
         msg = "two recordings have the same name; replay them into different --out folders"
         raise ValueError(msg)
-    outs = [job.out] if len(bags) == 1 else [job.out / b.name for b in bags]
-    if len(bags) > 1:
-        job.out.mkdir(parents=True, exist_ok=True)
-    if jobs > 1 and len(bags) > 1:
+    several = len(bags) > 1
+    outs = [out] if not several else [out / b.name for b in bags]
+    if several:
+        out.mkdir(parents=True, exist_ok=True)
+    work = [_Job(b, o, cfg, force, cfg.rerun, several) for b, o in zip(bags, outs)]
+    if jobs > 1 and several:
         with ProcessPoolExecutor(max_workers=jobs) as pool:
-            futures = [pool.submit(_one, b, o, job, False, True, True) for b, o in zip(bags, outs)]
-            summaries = [f.result() for f in futures]
+            summaries = list(pool.map(_one, work, [False] * len(work), [True] * len(work)))
     else:
-        summaries = [_one(b, o, job, True, False, len(bags) > 1) for b, o in zip(bags, outs)]
+        summaries = [_one(j, True, False) for j in work]
     for s in summaries:
         print(format_summary(s))
-    if len(bags) > 1:
-        (job.out / "summary.json").write_text(json.dumps(summaries, indent=2) + "\n")
+    if several:
+        (out / "summary.json").write_text(json.dumps(summaries, indent=2) + "\n")
     failed = [s for s in summaries if "error" in s]
     if failed:
         print(f"socialnav: error: {len(failed)} of {len(bags)} recordings failed", file=sys.stderr)

@@ -67,22 +67,35 @@ class RerunSink:
     """Logs each ``FrameResult`` into a rerun recording saved to ``path`` (or a live viewer).
 
     Args:
-        path: the ``.rrd`` file to write; None with ``spawn`` to stream to a new viewer.
+        path: the ``.rrd`` file to write; None to stream only.
         name: recording name shown in the viewer.
         spawn: start a viewer and stream to it.
+        url: a running viewer to stream to (``rerun+http://HOST:9876/proxy``; a laptop's
+            viewer watching the robot), as well as or instead of the file.
     """
 
-    def __init__(self, path: Path | None, name: str = "socialnav", spawn: bool = False) -> None:
+    def __init__(
+        self,
+        path: Path | None,
+        name: str = "socialnav",
+        spawn: bool = False,
+        url: str | None = None,
+    ) -> None:
         rr = _rr()
         self.rr = rr
         self.path = Path(path) if path is not None else None
         self.rec = rr.RecordingStream("socialnav", recording_id=name)
+        sinks = []
         if spawn:
             self.rec.spawn()
+        if url is not None:
+            sinks.append(rr.GrpcSink(url))
         if self.path is not None:
             self.path.parent.mkdir(parents=True, exist_ok=True)
             self.tmp = self.path.with_name(f".{self.path.name}.partial")
-            self.rec.save(self.tmp)
+            sinks.append(rr.FileSink(str(self.tmp)))
+        if sinks:
+            self.rec.set_sinks(*sinks)
         self.rec.send_blueprint(blueprint())
         self.rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
         self.frames = 0

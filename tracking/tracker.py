@@ -152,6 +152,12 @@ class Tracker:
     def stamp_ns(self) -> int | None:
         return self._stamp_ns
 
+    def reset(self) -> None:
+        """Forget every track and the time (the clock jumped back); new tracks take new ids
+        (never one used before) and the record of cleared memories is kept."""
+        self._tracks = []
+        self._stamp_ns = None
+
     def _new(self, obs: PersonObservation) -> _Tracked:
         kf = KalmanFilter(dim_x=4, dim_z=2)
         kf.x = np.array([obs.xy[0], obs.xy[1], 0.0, 0.0])

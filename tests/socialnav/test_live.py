@@ -17,8 +17,9 @@ from bags.reader import PROFILES, Recording, SyncConfig, typestore_for
 from bags.stream import MessageSync
 from calib.transform import Transform
 from socialnav.cli import main
-from socialnav.live import LiveError, LiveParams, read_params, start_ros1_master
+from socialnav.config import Config, ConfigError, read_config
 from tests.bags.conftest import write_recording
+from tests.middleware import start_ros1_master
 
 PLAYER = Path(__file__).parents[2] / "scripts" / "ros1_play.py"
 
@@ -84,7 +85,7 @@ def test_sync_drops_all_but_the_newest_frame_when_behind(tmp_path):
     assert sync.next_frame(0.0) is None
 
 
-def test_sync_waits_for_the_lookahead(tmp_path):
+def test_sync_waits_for_depth_scan_and_tf(tmp_path):
     bag = write_recording(tmp_path / "rec", "mcap", n=3)
     msgs = _messages(bag)
     sync = MessageSync(SyncConfig(), max_wait_s=10.0)
@@ -126,13 +127,10 @@ def test_sync_restarts_when_time_jumps_back(tmp_path):
     while (frame := sync.next_frame(0.2)) is not None:
         got.append(frame.rgbd.stamp_ns)
     ms = [g // 1_000_000 for g in got]
-    # the late recording's last image still waited for its lookahead when time jumped
-    assert ms == [100_000, 100_100, 100_200, 1_000, 1_100, 1_200, 1_300]
+    # each frame is handed out once its depth, scan and TF are in: none waits past the jump
+    assert ms == [100_000, 100_100, 100_200, 100_300, 1_000, 1_100, 1_200, 1_300]
     assert sync.time_jumps == 1
-    assert sync.skipped == {
-        "time jumped back: buffers cleared": 1,
-        "image still waiting when time jumped back": 1,
-    }
+    assert sync.skipped == {"time jumped back: buffers cleared": 1}
     assert sync.tf.lookup("odom", "cam_optical", got[-1])  # TF of the new time only
 
 
@@ -151,54 +149,89 @@ def test_sync_waits_for_tf_at_the_image_stamp(tmp_path):
         [("map", "odom", s + 500_000_000, Transform(np.eye(3), np.zeros(3)))]
     )
     kept = [("tf", ahead)] + [(r, m) for r, m in msgs if r != "tf" or stamp(m) < s]
-    for placed_in, expect in (("odom", None), (None, 0)):
+    for placed_in, expect in (("odom", None), (None, 1)):
         sync = MessageSync(SyncConfig(), max_wait_s=10.0, tf_target=placed_in)
         for role, msg in kept:
             sync.put(role, msg)
         frame = sync.next_frame(0.05)
         got = None if frame is None else int(frame.rgbd.rgb[0, 0, 0])
-        # with TF needed, neither frame is ready; without, the newest ready one (the first:
-        # the second lacks scans 150 ms past it)
+        # with TF needed, neither frame is ready; without, the newest (its depth and its scan,
+        # stamped as the image, are in)
         assert got == expect
 
 
 def test_params_defaults_overrides_and_errors(tmp_path):
-    p = read_params(None)
-    assert p == LiveParams() and p.topic_map() == PROFILES["tiago-ros1"]
+    p = read_config(None)
+    assert p == Config()
+    assert p.topic_map(ros1=True) == PROFILES["tiago-ros1"]
+    assert p.topic_map(ros1=False) == PROFILES["tiago-ros2"]
     f = tmp_path / "p.yaml"
     f.write_text("profile: tiago-ros2\ntopics: {rgb: /cam/image/compressed}\ngoal: [1, 2.5]\n")
-    p = read_params(f)
-    assert p.topic_map().rgb == "/cam/image/compressed"
-    assert p.topic_map().depth == PROFILES["tiago-ros2"].depth
+    p = read_config(f)
+    assert p.topic_map(ros1=True).rgb == "/cam/image/compressed"
+    assert p.topic_map(ros1=True).depth == PROFILES["tiago-ros2"].depth
     assert p.goal == (1.0, 2.5)
+    # a ROS 2 params file (node name: ros__parameters) is read as well
+    f.write_text("socialnav:\n  ros__parameters:\n    every: 3\n    topics: {scan: /scan_raw}\n")
+    p = read_config(f)
+    assert (p.every, p.topics) == (3, {"scan": "/scan_raw"})
     for text, message in [
-        ("imgsz: 300\n", "imgsz: a positive multiple of 32, not 300"),
+        ("imgsz: 300\n", "p.yaml: imgsz: a positive multiple of 32, not 300"),
         ("goal: [1]\n", "goal: [x, y] in metres, not [1]"),
         ("topics: {lidar: /scan}\n", "topics: unknown role 'lidar'"),
         ("topics: {scan: scan}\n", "topics: scan: a topic name starting with '/', not 'scan'"),
+        ("topics: [a]\n", "topics: a mapping role → topic, not ['a']"),
         ("colour: /x\n", "unknown parameter 'colour'"),
         ("conf: 1.5\n", "conf: between 0 and 1, not 1.5"),
-        ("lookahead_ms: -1\n", "lookahead_ms: a number of milliseconds ≥ 0 (below 1e6), not -1"),
+        ("max_wait_ms: -1\n", "max_wait_ms: a number of milliseconds ≥ 0 (below 1e6), not -1"),
         ("model: /nowhere.safetensors\n", "model: file not found: /nowhere.safetensors"),
         ("[1, 2]\n", "expected a mapping of parameters, got list"),
         ("a: [\n", "not YAML"),
-        ("profile: [a]\n", "profile: a non-empty string, not ['a']"),
+        ("profile: [a]\n", "profile: one of auto, tiago-ros1, tiago-ros2, not ['a']"),
+        ("world_frame: ''\n", "world_frame: a non-empty string, not ''"),
         ("model: 5\n", "model: a file name, not 5"),
-        ("rerun: out.txt\n", "rerun: a .rrd file name, not 'out.txt'"),
-        ("lookahead_ms: .inf\n", "lookahead_ms: a number of milliseconds ≥ 0 (below 1e6), not inf"),
+        ("pair_tolerance_ms: .inf\n", "pair_tolerance_ms: a number of milliseconds ≥ 0 (below"),
         ("goal: [true, false]\n", "goal: [x, y] in metres, not [True, False]"),
+        ("every: 2.0\n", "every: an integer ≥ 1, not 2.0"),
     ]:
         f.write_text(text)
-        with pytest.raises(LiveError, match=re.escape(message)):
-            read_params(f)
+        with pytest.raises(ConfigError, match=re.escape(message)):
+            read_config(f)
     f.write_bytes(b"every: \xff\n")
-    with pytest.raises(LiveError, match="not a text file"):
-        read_params(f)
+    with pytest.raises(ConfigError, match="not a text file"):
+        read_config(f)
+
+
+def test_flags_apply_over_the_params_file(tmp_path, monkeypatch):
+    import socialnav.live as live
+
+    seen = []
+    monkeypatch.setattr(live, "run_live", lambda cfg, **kw: seen.append((cfg, kw)) or _EMPTY)
+    f = tmp_path / "p.yaml"
+    f.write_text("every: 3\nimgsz: 320\ntopics: {scan: /scan_raw}\n")
+    args = ["live", "--ros2", "--params", str(f), "--imgsz", "640", "--topic", "rgb=/c/image"]
+    assert main([*args, "--ros-args", "-p", "every:=2"]) == 0
+    cfg, kw = seen[0]
+    assert (cfg.every, cfg.imgsz) == (3, 640)
+    assert cfg.topics == {"scan": "/scan_raw", "rgb": "/c/image"}
+    assert kw["ros_args"] == ["--ros-args", "-p", "every:=2"] and kw["ros1"] is False
+    # roslaunch's remaps go to ROS 1
+    assert main(["live", "--ros1", "__name:=social", "__log:=/tmp/x.log"]) == 0
+    assert seen[1][1]["ros_args"] == ["__name:=social", "__log:=/tmp/x.log"]
+
+
+_EMPTY = {
+    "frames": {"processed": 0, "costmaps": 0, "skipped": 0},
+    "skipped": {},
+    "tracks": 0,
+    "tracking_restarts": 0,
+    "fps": 0.0,
+}
 
 
 def test_cli_live_bad_input(tmp_path, capsys):
-    assert main(["live", "--ros2"]) == 2
-    assert "ROS 2 node is not implemented yet" in capsys.readouterr().err
+    assert main(["live", "--ros1", "--rerun", "out.txt"]) == 2
+    assert "rerun: a .rrd file name or a viewer address" in capsys.readouterr().err
     bad = tmp_path / "p.yaml"
     bad.write_text("every: 0\n")
     assert main(["live", "--ros1", "--params", str(bad)]) == 2
@@ -207,6 +240,8 @@ def test_cli_live_bad_input(tmp_path, capsys):
     assert err.count("\n") == 1
     assert main(["live", "--ros1", "--params", str(tmp_path / "none.yaml")]) == 2
     assert "cannot read" in capsys.readouterr().err
+    assert main(["live", "--ros2", "--full-every", "0"]) == 2
+    assert "command line: --full-every: an integer ≥ 1, not 0" in capsys.readouterr().err
 
 
 @pytest.mark.skipif(not _debian_ros1(), reason="Debian's ROS 1 packages (rosmaster, rospy) absent")

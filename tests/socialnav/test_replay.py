@@ -12,7 +12,8 @@ from costmap.model import load_model
 from perception.detector import Detections
 from perception.localize import LocalizeConfig
 from socialnav.cli import main
-from socialnav.pipeline import ReplayConfig, ReplayError, replay_recording
+from socialnav.config import Config
+from socialnav.pipeline import ReplayError, replay_recording
 from tests.bags.conftest import write_recording
 
 
@@ -37,7 +38,7 @@ def model():
 def test_outputs_and_their_formats(tmp_path, model):
     bag = write_recording(tmp_path / "rec", "mcap", n=6)
     out = tmp_path / "out"
-    cfg = ReplayConfig(localize=LocalizeConfig(min_valid=4))  # the test images are 8×6
+    cfg = Config(localize=LocalizeConfig(min_valid=4))  # the test images are 8×6
     summary = replay_recording([bag], out, OnePerson(), model, cfg, progress=False)
     assert sorted(p.name for p in out.iterdir()) == ["bag", "summary.json", "tracks.jsonl"]
     assert summary == json.loads((out / "summary.json").read_text())
@@ -80,7 +81,7 @@ def test_outputs_and_their_formats(tmp_path, model):
 def test_every_n_frames_and_no_goal(tmp_path, model, capsys):
     bag = write_recording(tmp_path / "rec", "mcap", n=6)
     s = replay_recording(
-        [bag], tmp_path / "out", NoPeople(), model, ReplayConfig(every=3), progress=False
+        [bag], tmp_path / "out", NoPeople(), model, Config(every=3), progress=False
     )
     assert s["frames"]["costmaps"] == 2
     # tracks.jsonl still has a line for every processed frame
@@ -107,7 +108,7 @@ def test_calibration_file_replaces_tf(tmp_path, model):
         "intrinsics:\n  width: 8\n  height: 6\n  K: [12.0, 0, 4, 0, 12.0, 3, 0, 0, 1]\n"
         "  D: []\n  distortion_model: plumb_bob\n"
     )
-    cfg = ReplayConfig(calib=str(calib), localize=LocalizeConfig(min_valid=4))
+    cfg = Config(calib=str(calib), localize=LocalizeConfig(min_valid=4))
     seen = []
     s = replay_recording(
         [bag],
@@ -167,12 +168,23 @@ def test_truncated_bag_fails_cleanly(tmp_path, model):
         (["replay", ".", "--out", "o"], "neither a ROS 1 .bag file nor a ROS 2 bag folder"),
         (["replay", "BAG", "--out", "o", "--goal", "1;2"], "--goal must be X,Y"),
         (["replay", "BAG", "--out", "o", "--topic", "rgb"], "--topic must be ROLE=/topic"),
-        (["replay", "BAG", "--out", "o", "--calib", "none.yaml"], "calibration file not found"),
-        (["replay", "BAG", "--out", "o", "--imgsz", "100"], "--imgsz must be a positive multiple"),
-        (["replay", "BAG", "--out", "o", "--fast-imgsz", "0"], "--fast-imgsz must be a positive"),
-        (["replay", "BAG", "--out", "o", "--full-every", "0"], "--full-every must be 1 or more"),
-        (["replay", "BAG", "--out", "o", "--conf", "2"], "--conf must be between 0 and 1, not 2"),
-        (["replay", "BAG", "--out", "o", "--pair-tolerance", "-5"], "must be 0 ms or more"),
+        (
+            ["replay", "BAG", "--out", "o", "--calib", "none.yaml"],
+            "command line: --calib: file not found: none.yaml",
+        ),
+        (
+            ["replay", "BAG", "--out", "o", "--imgsz", "100"],
+            "command line: --imgsz: a positive multiple of 32, not 100",
+        ),
+        (["replay", "BAG", "--out", "o", "--fast-imgsz", "0"], "--fast-imgsz: a positive"),
+        (["replay", "BAG", "--out", "o", "--full-every", "0"], "--full-every: an integer ≥ 1"),
+        (["replay", "BAG", "--out", "o", "--every", "0"], "--every: an integer ≥ 1, not 0"),
+        (["replay", "BAG", "--out", "o", "--conf", "2"], "--conf: between 0 and 1, not 2.0"),
+        (
+            ["replay", "BAG", "--out", "o", "--pair-tolerance", "-5"],
+            "--pair-tolerance-ms: a number of milliseconds ≥ 0 (below 1e6), not -5.0",
+        ),
+        (["replay", "BAG", "--out", "o", "--params", "none.yaml"], "cannot read none.yaml"),
     ],
 )
 def test_cli_bad_input(tmp_path, capsys, monkeypatch, args, message):
@@ -187,7 +199,7 @@ def test_cli_bad_input(tmp_path, capsys, monkeypatch, args, message):
 def test_goal_option_overrides_the_recording(tmp_path, model):
     bag = write_recording(tmp_path / "rec", "mcap", n=3)
     seen = []
-    cfg = ReplayConfig(goal_xy=(7.0, -2.0))
+    cfg = Config(goal=(7.0, -2.0))
     replay_recording(
         [bag],
         tmp_path / "out",
@@ -208,8 +220,7 @@ def test_several_recordings_in_parallel(tmp_path, monkeypatch, capsys):
     a = write_recording(tmp_path / "a", "mcap", n=3)
     b = write_recording(tmp_path / "b.bag", "ros1", n=3)
     out = tmp_path / "out"
-    job = rp.ReplayJob(out=out)
-    summaries = rp.run_replays([a, b], job, jobs=1)
+    summaries = rp.run_replays([a, b], out, jobs=1)
     assert [s["frames"]["processed"] for s in summaries] == [3, 3]
     assert sorted(p.name for p in out.iterdir()) == ["a", "b.bag", "summary.json"]
     assert (out / "a" / "tracks.jsonl").is_file() and (out / "b.bag" / "bag").is_dir()

@@ -4,7 +4,8 @@ from collections import Counter
 
 from costmap.model import load_model
 from perception.localize import LocalizeConfig
-from socialnav.pipeline import ReplayConfig, replay_recording
+from socialnav.config import Config
+from socialnav.pipeline import replay_recording
 from socialnav.viz import RerunSink
 from tests.bags.conftest import write_recording
 from tests.socialnav.test_replay import OnePerson
@@ -16,7 +17,7 @@ def test_rerun_recording_has_the_entities_on_ros_time(tmp_path):
     bag = write_recording(tmp_path / "rec", "mcap", n=5)
     rrd = tmp_path / "replay.rrd"
     sink = RerunSink(rrd, "test")
-    cfg = ReplayConfig(localize=LocalizeConfig(min_valid=4))
+    cfg = Config(localize=LocalizeConfig(min_valid=4))
     replay_recording(
         [bag], tmp_path / "out", OnePerson(), load_model(), cfg, progress=False, sink=sink
     )
