@@ -1,0 +1,77 @@
+"""socialnav's live node (ROS 2): the social cost map on /social_costmap for Nav2.
+
+    ros2 launch launch/socialnav.launch.py                       # TIAGo defaults
+    ros2 launch launch/socialnav.launch.py params:=/path/to/params.yaml \
+        socialnav:=/path/to/.venv/bin/socialnav use_sim_time:=true
+
+runs, as one process,
+
+    SOCIALNAV live --ros2 --params PARAMS --ros-args -r __node:=NODE_NAME \
+        -p use_sim_time:=USE_SIM_TIME
+
+An ExecuteProcess, not launch_ros' Node: socialnav is a pip package, not an ament package, so
+there is no package to look an executable up in; ``socialnav`` is the executable's name on PATH
+or its path (a virtual environment's ``bin/socialnav``). This file uses only the ``launch``
+package, which ``ros2 launch`` always has. The node publishes /social_costmap transient-local
+(latched), as Nav2's StaticLayer expects with ``map_subscribe_transient_local: true`` (see
+config/nav2_social_costmap.yaml). On shutdown (Ctrl-C) launch sends the node SIGINT; it prints its
+summary and exits.
+"""
+
+from pathlib import Path
+
+# launch.actions and launch.substitutions are attributes of the package (one import: with this
+# repository's launch/ folder, ruff would sort "from launch..." imports as first-party)
+import launch
+
+DEFAULT_PARAMS = Path(__file__).resolve().parent.parent / "config" / "tiago_ros2.yaml"
+
+
+def generate_launch_description() -> launch.LaunchDescription:
+    """The launch arguments and the node."""
+    params = launch.substitutions.LaunchConfiguration("params")
+    socialnav = launch.substitutions.LaunchConfiguration("socialnav")
+    node_name = launch.substitutions.LaunchConfiguration("node_name")
+    use_sim_time = launch.substitutions.LaunchConfiguration("use_sim_time")
+    return launch.LaunchDescription(
+        [
+            launch.actions.DeclareLaunchArgument(
+                "params",
+                default_value=str(DEFAULT_PARAMS),
+                description="the node's parameters file (keys: the README, socialnav live)",
+            ),
+            launch.actions.DeclareLaunchArgument(
+                "socialnav",
+                default_value="socialnav",
+                description="the socialnav executable: a name on PATH or a path, e.g. a "
+                "virtual environment's bin/socialnav",
+            ),
+            launch.actions.DeclareLaunchArgument(
+                "node_name", default_value="socialnav", description="the ROS node name"
+            ),
+            launch.actions.DeclareLaunchArgument(
+                "use_sim_time",
+                default_value="false",
+                choices=["true", "false"],
+                description="use /clock (simulation, a bag played with --clock)",
+            ),
+            launch.actions.ExecuteProcess(
+                name=node_name,
+                cmd=[
+                    socialnav,
+                    "live",
+                    "--ros2",
+                    "--params",
+                    params,
+                    "--ros-args",
+                    "-r",
+                    ["__node:=", node_name],
+                    "-p",
+                    ["use_sim_time:=", use_sim_time],
+                ],
+                output="screen",
+                # SIGINT first (the node stops cleanly on it), SIGTERM after this many seconds
+                sigterm_timeout="10",
+            ),
+        ]
+    )
