@@ -225,9 +225,13 @@ def test_roslaunch_starts_the_node_and_stops_it_on_sigint(tmp_path):
             os.killpg(proc.pid, signal.SIGINT)  # as Ctrl-C in roslaunch's terminal
             assert proc.wait(30) == 0
         finally:
-            if proc.poll() is None:
-                os.killpg(proc.pid, signal.SIGKILL)
-                proc.wait(10)
+            if proc.poll() is None:  # a failed check: roslaunch still has to stop its master
+                os.killpg(proc.pid, signal.SIGINT)
+                try:
+                    proc.wait(30)
+                except subprocess.TimeoutExpired:
+                    os.killpg(proc.pid, signal.SIGKILL)
+                    proc.wait(10)
     text = out.read_text()
     assert "process[socialnav-" in text  # the node roslaunch started, named socialnav
     assert "socialnav live: 0 frames processed, 0 cost maps published" in text, text[-3000:]
