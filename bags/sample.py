@@ -556,8 +556,10 @@ def write_sample(
     seed: int = 0,
     duration: float = 24.0,
     progress: bool = True,
+    rate: float = 10.0,
 ) -> Path:
-    """Write the sample recording to ``out`` (a ROS 2 bag folder, or a ROS 1 ``.bag`` file).
+    """Write the sample recording to ``out`` (a ROS 2 bag folder, or a ROS 1 ``.bag`` file),
+    its camera at ``rate`` Hz (the scan follows each image by 37 ms; TF at 20 Hz).
 
     Written under a temporary name beside ``out`` and renamed when complete.
 
@@ -570,7 +572,7 @@ def write_sample(
     if out.exists() and not force:
         msg = f"{out} exists; pass --force to replace it"
         raise BagError(msg)
-    world = SampleWorld(sprites, ros1=ros1, seed=seed, duration=duration)
+    world = SampleWorld(sprites, ros1=ros1, seed=seed, duration=duration, rate=rate)
     store = typestore_for(ros1)
     f = MessageFactory(store, ros1)
     profile = PROFILES["tiago-ros1" if ros1 else "tiago-ros2"]

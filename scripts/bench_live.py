@@ -1,70 +1,143 @@
-"""The ROS 1 node live: how many frames of a 10 Hz camera get a cost map, and how late.
+"""The live nodes on their real middleware: how many camera frames get a cost map, how late.
 
-    .venv/bin/python scripts/bench_live.py [--params FILE] [--bag FILE.bag]
+    .venv/bin/python scripts/bench_live.py --ros1|--ros2 [--rate HZ] [--minutes M]
+                                           [--params FILE] [--speed X]
 
-Starts a real ROS 1 master (Debian's rosmaster), ``socialnav live --ros1`` and a player that
-publishes the ROS 1 sample recording (24 s, 10 Hz) on the bag's clock, as a robot would
-(``scripts/ros1_play.py --realtime``). Reports the frames that got a cost map, the node's frame
-rate, and the latency from publishing a colour image to receiving its cost map (the node waits
-for TF and scans 150 ms past an image before it processes it, as the replay does; that wait is
-part of the latency).
+ROS 1: a real master (Debian's rosmaster), ``socialnav live --ros1`` and a player publishing the
+ROS 1 sample recording on its clock, as a robot would (``scripts/ros1_play.py --realtime``).
+ROS 2: ``socialnav live --ros2`` on Fast DDS in a private network namespace and
+``scripts/ros2_play.py --realtime`` beside it. The sample is written with its camera at
+``--rate`` Hz (default 10; TF at 20 Hz, a scan 37 ms after each image) and played
+``--minutes`` long (looped: each loop the time jumps back and the tracks restart).
+
+Reports the share of images that got a cost map, cost maps per second, the latency from
+publishing a colour image to receiving its cost map (median, 95th percentile, max; per minute
+for long runs) and the node's memory (RSS) at the first and the last minute.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import math
 import subprocess
 import sys
 import tempfile
+import threading
+import time
 from pathlib import Path
 
 import numpy as np
 
-from socialnav.demo import sample_recording
-from tests.middleware import start_ros1_master
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
 
-PLAYER = Path(__file__).with_name("ros1_play.py")
+from tests.middleware import (  # noqa: E402 - the repository root first
+    in_network_of,
+    in_private_network,
+    ros2_env,
+    ros2_python,
+    start_ros1_master,
+)
+
+
+def _sample(ros1: bool, rate: float, tmp: Path) -> Path:
+    from bags.sample import write_sample
+    from socialnav.demo import sample_recording
+    from socialnav.sample import person_sprites
+
+    if rate == 10.0:
+        return sample_recording(ros1=ros1)
+    out = tmp / ("sample.bag" if ros1 else "sample")
+    return write_sample(out, person_sprites(), ros1=ros1, rate=rate, progress=False)
+
+
+def _rss_mib(pid: int) -> float:
+    for line in Path(f"/proc/{pid}/status").read_text().splitlines():
+        if line.startswith("VmRSS:"):
+            return int(line.split()[1]) / 1024
+    return math.nan
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
+    mw = ap.add_mutually_exclusive_group(required=True)
+    mw.add_argument("--ros1", action="store_true")
+    mw.add_argument("--ros2", action="store_true")
+    ap.add_argument("--rate", type=float, default=10.0, help="camera rate [Hz] (default 10)")
+    ap.add_argument("--minutes", type=float, default=0.0, help="play this long (default: once)")
     ap.add_argument("--params", help="the node's parameters file (default: its defaults)")
-    ap.add_argument("--bag", help="a ROS 1 recording with the tiago-ros1 topics")
     args = ap.parse_args()
-    bag = Path(args.bag) if args.bag else sample_recording(ros1=True)
-    with tempfile.TemporaryDirectory() as tmp:
-        master, env = start_ros1_master(Path(tmp) / "log")
-        cmd = [str(Path(sys.executable).with_name("socialnav")), "live", "--ros1"]
-        if args.params:
-            cmd += ["--params", args.params]
-        node = subprocess.Popen(cmd, env=env, stderr=subprocess.PIPE, text=True)
-        out = Path(tmp) / "live.json"
+    with tempfile.TemporaryDirectory() as tmp_name:
+        tmp = Path(tmp_name)
+        bag = _sample(args.ros1, args.rate, tmp)
+        repeat = max(1, math.ceil(args.minutes * 60 / 24.5))  # the sample is 24 s
+        node_args = ["live", "--ros1" if args.ros1 else "--ros2"]
+        node_args += ["--params", args.params] if args.params else []
+        out = tmp / "live.json"
+        if args.ros1:
+            master, env = start_ros1_master(tmp / "log")
+            node_cmd = [str(Path(sys.executable).with_name("socialnav")), *node_args]
+            player = ["/usr/bin/python3", str(ROOT / "scripts" / "ros1_play.py")]
+        else:
+            py = ros2_python()
+            if py is None:
+                sys.exit("no ROS 2 environment: make ros2")
+            master, env = None, ros2_env(tmp / "log")
+            node_cmd = in_private_network([str(py), "-m", "socialnav", *node_args])
+            player = [str(py), str(ROOT / "scripts" / "ros2_play.py")]
+        play = [*player, str(bag), str(out), "--realtime", "--repeat", str(repeat)]
+        node = subprocess.Popen(node_cmd, env=env, stderr=subprocess.PIPE, text=True, cwd=ROOT)
+        err_lines: list[str] = []
+        reader = threading.Thread(target=lambda: err_lines.extend(node.stderr), daemon=True)
+        reader.start()
+        rss: list[tuple[float, float]] = []
+        stop = threading.Event()
+
+        def sample_rss() -> None:
+            t0 = time.monotonic()
+            while not stop.wait(5.0):
+                rss.append((time.monotonic() - t0, _rss_mib(node.pid)))
+
+        threading.Thread(target=sample_rss, daemon=True).start()
         try:
-            subprocess.run(
-                ["/usr/bin/python3", str(PLAYER), str(bag), str(out), "--realtime"],
-                env=env,
-                check=True,
-                timeout=600,
-            )
+            if args.ros2:
+                play = in_network_of(node.pid, play)
+            subprocess.run(play, env=env, check=True, timeout=600 + 70 * repeat * 24, cwd=ROOT)
         finally:
+            stop.set()
             node.terminate()
-            _, err = node.communicate(timeout=60)
-            master.terminate()
+            node.wait(60)
+            reader.join(10)
+            if master is not None:
+                master.terminate()
         r = json.loads(out.read_text())
-    summary = [line for line in err.splitlines() if line.startswith("socialnav live:")]
-    images = r["images"]
-    got = [s for s in images if str(s) in r["received"]]
-    lat = np.array([r["received"][str(s)] - r["sent"][str(s)] for s in got]) * 1e3
-    span = (images[-1] - images[0]) / 1e9
-    print(f"recording: {bag} ({len(images)} images over {span:.1f} s)")
-    share = 100 * len(got) / len(images)
-    print(f"cost maps received: {len(got)} of {len(images)} frames ({share:.1f} %)")
-    print(f"cost maps per second of camera time: {len(got) / span:.2f}")
+    summary = [line.strip() for line in err_lines if "socialnav live:" in line]
+    keys = [str(k) for k in r["images"]]  # "STAMP", or "LOOP:STAMP" when looped
+    stamps = np.array([int(k.rsplit(":", 1)[-1]) for k in keys])
+    got = [k for k in keys if k in r["received"]]
+    lat = np.array([r["received"][k] - r["sent"][k] for k in got]) * 1e3
+    one_loop = (stamps.max() - stamps.min()) / 1e9 + 1 / args.rate
+    print(f"middleware: {'ROS 1 (rosmaster, rospy)' if args.ros1 else 'ROS 2 (rclpy, Fast DDS)'}")
+    print(f"recording: {bag.name}, camera at {args.rate:g} Hz, played {repeat} time(s)")
+    share = 100 * len(got) / len(keys)
+    print(f"cost maps received: {len(got)} of {len(keys)} images ({share:.1f} %)")
+    print(f"cost maps per second of camera time: {len(got) / (one_loop * repeat):.2f}")
     print(
         f"latency image → cost map [ms]: median {np.median(lat):.0f}, "
         f"95th percentile {np.percentile(lat, 95):.0f}, max {lat.max():.0f}"
     )
+    if repeat > 1:
+        sends = np.array([r["sent"][k] for k in got])
+        t = sends - sends.min()
+        for m in range(int(t.max() // 60) + 1):
+            sel = (t >= 60 * m) & (t < 60 * (m + 1))
+            if sel.sum():
+                print(f"  minute {m + 1}: median {np.median(lat[sel]):.0f} ms ({sel.sum()} maps)")
+    if rss:
+        first = [v for t, v in rss if t < 60] or [rss[0][1]]
+        last = [v for t, v in rss if t >= rss[-1][0] - 60]
+        print(f"node memory (RSS) [MiB]: first minute {max(first):.0f}, last {max(last):.0f}")
     print(*summary, sep="\n")
 
 

@@ -240,12 +240,6 @@ def run_live(
             tf_target=None if calibration is not None else cfg.world_frame,
             robot_frame=None if calibration is not None else cfg.robot_frame,
         )
-        topics = cfg.topic_map(ros1)
-        for role in ("rgb", "depth", "camera_info", "scan", "tf", "tf_static", "goal"):
-            topic = getattr(topics, role)
-            if not topic or (role == "goal" and cfg.goal is not None):
-                continue
-            mw.subscribe(role, topic, lambda msg, role=role: sync.put(role, msg))
         sinks.append(_Publish(mw, cfg))
         if cfg.rerun is not None:
             from socialnav.viz import RerunSink
@@ -256,6 +250,14 @@ def run_live(
                 rerun = RerunSink(Path(cfg.rerun), node_name)
             sinks.append(rerun)
         sinks.append(_Status(mw, sync, proc))
+        # subscribe last, once everything is ready: a frame that waited for a slow start
+        # would be dropped for the next one
+        topics = cfg.topic_map(ros1)
+        for role in ("rgb", "depth", "camera_info", "scan", "tf", "tf_static", "goal"):
+            topic = getattr(topics, role)
+            if not topic or (role == "goal" and cfg.goal is not None):
+                continue
+            mw.subscribe(role, topic, lambda msg, role=role: sync.put(role, msg))
         mw.info(
             f"socialnav: {topics.rgb} + {topics.depth} → {cfg.costmap_topic} (world frame "
             f"{proc.world}" + ("" if calibration is not None else ", camera placed by TF") + ")"

@@ -5,8 +5,11 @@
   ``--ros-args --params-file nav.yaml`` (``socialnav: ros__parameters: {...}``) work as ROS
   users expect; they apply over ``--params FILE`` and the flags. ``use_sim_time`` is rclpy's own
   (the pipeline itself runs on header stamps).
-- QoS: sensors best effort (matches reliable and best-effort publishers: camera drivers
-  differ), ``/tf`` reliable like tf2_ros, ``/tf_static`` reliable + transient local, the outputs
+- QoS: sensors (images, camera_info, the scan) are subscribed as their publisher offers
+  them, once one appears: reliable to a reliable publisher, best effort to a best-effort one
+  (drivers differ; best effort would match both, but Fast DDS loses nearly every 900 kB image
+  and a quarter of the camera_infos sent best effort, even on loopback, where reliable
+  delivers them all). ``/tf`` reliable like tf2_ros, ``/tf_static`` reliable + transient local, the outputs
   reliable + transient local (Nav2's StaticLayer with ``map_subscribe_transient_local: true``).
 - Callbacks run in a single-threaded executor on a thread of their own and only hand messages
   over; the detector and network run in the caller's thread.
@@ -87,6 +90,7 @@ class Ros2:
         )
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
+        self._deferred: list[tuple[str, str, Callable[[Any], None]]] = []
         self._thread = threading.Thread(target=self._spin, name="rclpy-executor", daemon=True)
         self._thread.start()
 
@@ -174,7 +178,37 @@ class Ros2:
         name = _CLASSES[role]
         if role in ("rgb", "depth") and topic.endswith(("/compressed", "/compressedDepth")):
             name = "sensor_msgs/msg/CompressedImage"
-        self.node.create_subscription(self._class(name), topic, callback, self._qos(role))
+        cls = self._class(name)
+        if role in ("rgb", "depth", "camera_info", "scan"):
+            self._deferred.append((topic, name, callback))
+            self._subscribe_images()
+            return
+        self.node.create_subscription(cls, topic, callback, self._qos(role))
+
+    def _subscribe_images(self) -> None:
+        """Subscribe each sensor topic with its publisher's reliability, once there is one
+        (best effort matches either kind, but loses large messages)."""
+        from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+        for item in list(self._deferred):
+            topic, name, callback = item
+            offers = self.node.get_publishers_info_by_topic(topic)
+            if not offers:
+                continue
+            reliable = any(
+                o.qos_profile.reliability == ReliabilityPolicy.RELIABLE for o in offers
+            )
+            qos = QoSProfile(
+                depth=2 if "Image" in name else 20,
+                history=HistoryPolicy.KEEP_LAST,
+                reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
+            )
+            self.node.create_subscription(self._class(name), topic, callback, qos)
+            self._deferred.remove(item)
+            self.info(
+                f"socialnav: {topic}: subscribed {'reliable' if reliable else 'best effort'}, "
+                "as its publisher offers"
+            )
 
     def publisher(self, topic: str, kind: str) -> Callable[[Any], None]:
         from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -191,6 +225,8 @@ class Ros2:
         return self.context.ok()
 
     def check(self) -> None:
+        if self._deferred:
+            self._subscribe_images()
         if not self._thread.is_alive() and self.context.ok():
             msg = "the ROS 2 executor stopped"
             raise LiveError(msg)

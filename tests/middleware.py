@@ -57,3 +57,77 @@ def start_ros1_master(
     proc.wait(10)
     msg = f"rosmaster did not start within {timeout:g} s (log: {log})"
     raise MiddlewareError(msg)
+
+
+# --------------------------------------------------------------------------- ROS 2 on a private DDS
+
+ROOT = Path(__file__).resolve().parents[1]
+#: The ROS 2 environment ``make ros2`` builds (its own venv over the project's: the ROS 2
+#: message packages share names with Debian's ROS 1 ones, so they cannot share a venv).
+ROS2_VENV = ROOT / ".venv-ros2"
+
+
+def ros2_python() -> Path | None:
+    """The Python with rclpy and tf2_msgs (``make ros2``), or None."""
+    py = Path(os.environ.get("SOCIALNAV_ROS2_PYTHON", ROS2_VENV / "bin" / "python"))
+    if not py.exists():
+        return None
+    probe = "import rclpy, socialnav; from tf2_msgs.msg import TFMessage"
+    ok = subprocess.run([str(py), "-c", probe], capture_output=True, timeout=120).returncode == 0
+    return py if ok else None
+
+
+def ros2_env(log_dir: Path) -> dict[str, str]:
+    """Environment for DDS peers that find only each other: discovery on the namespace's
+    loopback (UDP), data through shared memory where both ends are on this machine (Fast DDS's
+    default transports: over UDP alone, 900 kB images overflow the socket buffers, and the
+    reliable repairs stall streams for up to seconds). Peers in other namespaces never
+    discover these, so they never share memory with them either."""
+    env = dict(os.environ)
+    env.update(
+        ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
+        FASTDDS_BUILTIN_TRANSPORTS="DEFAULT",
+        ROS_LOG_DIR=str(log_dir),
+        ROS_HOME=str(log_dir / "home"),
+        RCUTILS_COLORIZED_OUTPUT="0",
+        PYTHONUNBUFFERED="1",
+    )
+    return env
+
+
+def in_private_network(cmd: list[str]) -> list[str]:
+    """``cmd`` in a new network namespace with only loopback up: DDS discovery stays on this
+    machine. The process started is ``cmd`` itself (exec), so it can be ended by its id."""
+    return ["unshare", "-n", "--", "bash", "-c", 'ip link set lo up && exec "$@"', "netns", *cmd]
+
+
+def in_network_of(pid: int, cmd: list[str], timeout: float = 30.0) -> list[str]:
+    """``cmd`` in the network namespace of process ``pid`` (started by ``in_private_network``),
+    once that process is in its namespace with loopback up: until ``unshare`` and the shell
+    have exec'd it, ``pid`` is still in this machine's network, which a peer must never join.
+
+    Raises:
+        MiddlewareError: the process did not get there within ``timeout`` seconds.
+    """
+    ours = os.readlink("/proc/self/ns/net")
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        try:
+            theirs = os.readlink(f"/proc/{pid}/ns/net")
+            argv0 = Path(f"/proc/{pid}/cmdline").read_bytes().split(b"\0")[0]
+        except OSError:
+            break  # it ended
+        if theirs != ours and Path(argv0.decode()).name not in ("unshare", "bash"):
+            return ["nsenter", f"--net=/proc/{pid}/ns/net", "--", *cmd]
+        time.sleep(0.02)
+    msg = f"process {pid} is not in a private network namespace"
+    raise MiddlewareError(msg)
+
+
+def private_network_works() -> bool:
+    """Whether this machine lets us make network namespaces (root, or user namespaces)."""
+    try:
+        r = subprocess.run(in_private_network(["true"]), capture_output=True, timeout=30)
+    except (OSError, subprocess.TimeoutExpired):
+        return False
+    return r.returncode == 0

@@ -1,0 +1,217 @@
+"""Plays a ROS 2 bag on a real DDS and records what ``socialnav live --ros2`` publishes.
+
+Run by the ROS 2 environment's Python (rclpy), inside the same network namespace as the node:
+
+    python scripts/ros2_play.py BAG OUT.json [--realtime] [--rate X] [--repeat N]
+                                [--drop-camera FROM:TO] [--skip TOPIC ...]
+
+The bag's messages go out as recorded, serialized (CDR, as ``ros2 bag play`` sends them), with
+``/clock`` from the bag's time. Default, lockstep: a few milliseconds apart (so that the node
+receives them in the bag's order across topics); before each colour image it waits for the cost
+map of the one before, so that the node processes every frame, as a replay does
+(tests/socialnav/test_ros2.py). ``--realtime``: on the bag's clock (``--rate`` times as fast)
+and nobody waits, as from a robot (scripts/bench_live.py). ``--repeat N`` plays the bag N times,
+its stamps restarting each time (a player restarted); ``--drop-camera A:B`` leaves out colour
+and depth images stamped A to B seconds into the bag (a camera that stops); ``--skip`` leaves
+topics out.
+
+OUT.json: ``{"images": [stamp_ns, ...], "sent": {stamp: wall s}, "costmaps": {stamp: {...}},
+"received": {stamp: wall s}, "people": {stamp: [[x, y], ...]}}``; wall times are
+``time.monotonic()`` of this process; with ``--repeat``, images, sent and received are keyed
+``"LOOP:STAMP"`` (costmaps and people keep the last loop's)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+GAP_S = 0.004
+WAIT_S = 20.0
+SKIP = {"/ground_truth/people"}
+CLOCK_TOPICS = ("rgb", "depth", "scan", "tf")  # stamps that drive /clock
+
+
+def _bag_messages(path: Path, skip: set[str]) -> tuple[list, dict]:
+    """(topic, msgtype, stamp_ns, raw CDR) in recorded order, and the roles' topics."""
+    from rosbags.highlevel import AnyReader
+
+    from bags.reader import Recording, typestore_for
+
+    with Recording([path]) as rec:
+        topics = rec.topics
+    out = []
+    with AnyReader([path], default_typestore=typestore_for(False)) as reader:
+        for conn, t, raw in reader.messages():
+            if conn.topic in skip:
+                continue
+            msg = reader.deserialize(raw, conn.msgtype)
+            if conn.msgtype == "tf2_msgs/msg/TFMessage":
+                stamp = max(
+                    tr.header.stamp.sec * 10**9 + tr.header.stamp.nanosec for tr in msg.transforms
+                )
+            elif hasattr(msg, "header"):
+                stamp = msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec
+            else:
+                stamp = t
+            out.append((conn.topic, conn.msgtype, stamp, bytes(raw)))
+    roles = {
+        r: getattr(topics, r)
+        for r in ("rgb", "depth", "camera_info", "scan", "tf", "tf_static", "goal")
+    }
+    return out, roles
+
+
+def _class(msgtype: str) -> type:
+    import importlib
+
+    pkg, _, name = msgtype.split("/")
+    return getattr(importlib.import_module(f"{pkg}.msg"), name)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("bag")
+    ap.add_argument("out")
+    ap.add_argument("--realtime", action="store_true")
+    ap.add_argument("--rate", type=float, default=1.0)
+    ap.add_argument("--repeat", type=int, default=1)
+    ap.add_argument("--drop-camera", metavar="FROM:TO")
+    ap.add_argument("--skip", nargs="*", default=[])
+    ap.add_argument("--timeout", type=float, default=180.0, help="wait for the node [s]")
+    args = ap.parse_args()
+
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.node import Node
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+
+    msgs, roles = _bag_messages(Path(args.bag), SKIP | set(args.skip))
+    by_topic = {v: k for k, v in roles.items() if v}
+    t_bag0 = min(m[2] for m in msgs if m[0] != roles["tf_static"])
+    drop = None
+    if args.drop_camera:
+        a, b = (float(v) for v in args.drop_camera.split(":"))
+        drop = (t_bag0 + round(a * 1e9), t_bag0 + round(b * 1e9))
+
+    rclpy.init()
+    node = Node("socialnav_player")
+    latched = QoSProfile(
+        depth=1,
+        reliability=ReliabilityPolicy.RELIABLE,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL,
+    )
+    pubs = {}
+    for topic, msgtype, _, _ in msgs:
+        if topic not in pubs:
+            static = topic in (roles["tf_static"], roles["goal"])
+            pubs[topic] = node.create_publisher(_class(msgtype), topic, latched if static else 100)
+    from rosgraph_msgs.msg import Clock
+
+    clock = node.create_publisher(Clock, "/clock", 10)
+    costmaps, people, received = {}, {}, {}
+    loop = [0]
+
+    def key(ns: int) -> int | str:
+        """A stamp, or with --repeat the loop and the stamp (stamps repeat)."""
+        return ns if args.repeat == 1 else f"{loop[0]}:{ns}"
+
+    def on_cost(m):
+        ns = m.header.stamp.sec * 10**9 + m.header.stamp.nanosec
+        received[key(ns)] = time.monotonic()
+        costmaps[ns] = {
+            "frame_id": m.header.frame_id,
+            "width": m.info.width,
+            "height": m.info.height,
+            "resolution": m.info.resolution,
+            "origin": [m.info.origin.position.x, m.info.origin.position.y],
+            "data": list(m.data),
+        }
+
+    def on_people(m):
+        ns = m.header.stamp.sec * 10**9 + m.header.stamp.nanosec
+        people[ns] = [[p.position.x, p.position.y] for p in m.poses]
+
+    subs = [
+        node.create_subscription(
+            _class("nav_msgs/msg/OccupancyGrid"), "/social_costmap", on_cost, latched
+        ),
+        node.create_subscription(
+            _class("geometry_msgs/msg/PoseArray"), "/social_costmap/people", on_people, latched
+        ),
+    ]
+    ex = SingleThreadedExecutor()
+    ex.add_node(node)
+    import threading
+
+    spin = threading.Thread(target=ex.spin, daemon=True)
+    spin.start()
+    deadline = time.monotonic() + args.timeout
+    wanted = [t for t in roles.values() if t and t in pubs]
+    while time.monotonic() < deadline:
+        ready = all(pubs[t].get_subscription_count() > 0 for t in wanted)
+        if ready and all(s.get_publisher_count() > 0 for s in subs):
+            break
+        time.sleep(0.1)
+    else:
+        sys.exit("the node never subscribed")
+    time.sleep(0.5)
+    images, pending, sent = [], [], {}
+    for k in range(args.repeat):
+        loop[0] = k
+        t0_wall = time.monotonic()
+        for topic, _, stamp, raw in msgs:
+            role = by_topic.get(topic)
+            if drop and role in ("rgb", "depth") and drop[0] <= stamp <= drop[1]:
+                continue
+            if args.realtime:
+                due = t0_wall + (stamp - t_bag0) / 1e9 / args.rate
+                time.sleep(max(0.0, due - time.monotonic()))
+            if role == "rgb" and not args.realtime:
+                # lockstep: the previous frame's cost map first, so that the node never has
+                # two frames ready at once (it would take the newer)
+                for s in pending:
+                    end = time.monotonic() + WAIT_S
+                    while key(s) not in received and time.monotonic() < end:
+                        time.sleep(0.002)
+                pending.clear()
+            if role in CLOCK_TOPICS:
+                c = Clock()
+                c.clock.sec, c.clock.nanosec = divmod(stamp, 1_000_000_000)
+                clock.publish(c)
+            pubs[topic].publish(raw)
+            if role == "rgb":
+                sent[key(stamp)] = time.monotonic()
+                images.append(key(stamp))
+                pending.append(stamp)
+            if args.realtime:
+                continue
+            time.sleep(GAP_S)
+        if k + 1 < args.repeat:  # the stamps start again: a player restarted
+            time.sleep(0.5)
+    end = time.monotonic() + (2.0 if args.realtime else WAIT_S)
+    while any(key(s) not in received for s in pending) and time.monotonic() < end:
+        time.sleep(0.01)
+    time.sleep(0.5)
+    with open(args.out, "w") as f:
+        json.dump(
+            {
+                "images": images,
+                "sent": sent,
+                "costmaps": costmaps,
+                "received": received,
+                "people": people,
+            },
+            f,
+        )
+    ex.shutdown(timeout_sec=1.0)
+    spin.join(5.0)
+    node.destroy_node()
+    rclpy.try_shutdown()
+
+
+if __name__ == "__main__":
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+    main()

@@ -1,0 +1,213 @@
+"""The ROS 2 node on a real DDS (Fast DDS from the rclpy wheels, ``make ros2``), in a private
+network namespace: end to end against the replay, parameters the ROS 2 way, and faults."""
+
+import json
+import re
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from tests.middleware import (
+    ROOT,
+    in_network_of,
+    in_private_network,
+    private_network_works,
+    ros2_env,
+    ros2_python,
+)
+from tests.socialnav.test_live import _replay_costmaps
+
+PY = ros2_python()
+PLAYER = ROOT / "scripts" / "ros2_play.py"
+pytestmark = [
+    pytest.mark.skipif(PY is None, reason="no ROS 2 environment (make ros2: rclpy, tf2_msgs)"),
+    pytest.mark.skipif(not private_network_works(), reason="cannot make a network namespace"),
+]
+FAST = "detector: pytorch\nimgsz: 320\nfast_imgsz: 320\nfull_every: 1\n"
+# lockstep play decides every frame from the stamps alone; a long wait keeps a DDS stall (a
+# reliable repair) from handing a frame out undecided
+LOCKSTEP = "max_wait_ms: 10000\n"
+
+
+class Node:
+    """``socialnav live --ros2`` in a network namespace of its own; players join it."""
+
+    def __init__(self, tmp: Path, args: list[str]) -> None:
+        self.env = ros2_env(tmp / "log")
+        self.log = tmp / "node.err"
+        self._err = open(self.log, "w")  # noqa: SIM115 - closed in stop()
+        self.proc = subprocess.Popen(
+            in_private_network([str(PY), "-m", "socialnav", "live", "--ros2", *args]),
+            env=self.env,
+            stdout=subprocess.DEVNULL,
+            stderr=self._err,
+            cwd=ROOT,
+        )
+
+    def play(self, bag: Path, out: Path, *args: str, timeout: float = 400) -> dict:
+        r = subprocess.run(
+            in_network_of(self.proc.pid, [str(PY), str(PLAYER), str(bag), str(out), *args]),
+            env=self.env,
+            capture_output=True,
+            text=True,
+            timeout=timeout,
+        )
+        assert r.returncode == 0, r.stderr[-3000:] + self.text()[-3000:]
+        return json.loads(out.read_text())
+
+    def text(self) -> str:
+        return self.log.read_text()
+
+    def wait_for(self, needle: str, timeout: float = 120) -> None:
+        deadline = time.monotonic() + timeout
+        while needle not in self.text():
+            assert self.proc.poll() is None, self.text()[-3000:]
+            assert time.monotonic() < deadline, self.text()[-3000:]
+            time.sleep(0.2)
+
+    def stop(self, timeout: float = 60) -> int:
+        """SIGTERM (as systemd or ros2 launch stop it), then the exit status."""
+        try:
+            if self.proc.poll() is None:
+                self.proc.send_signal(signal.SIGTERM)
+            return self.proc.wait(timeout)
+        finally:
+            if self.proc.poll() is None:
+                self.proc.kill()
+            self._err.close()
+
+
+@pytest.fixture(scope="module")
+def sample2(tmp_path_factory, sprites):
+    """A 3 s ROS 2 sample recording (10 Hz)."""
+    from bags.sample import write_sample
+
+    path = tmp_path_factory.mktemp("ros2") / "sample"
+    return write_sample(path, sprites, duration=3.0, progress=False)
+
+
+def test_ros2_node_on_a_real_dds_matches_the_replay(tmp_path, sample2):
+    det = {"backend": "pytorch", "imgsz": 320, "fast_imgsz": 320, "full_every": 1}
+    params = tmp_path / "params.yaml"
+    params.write_text(FAST + LOCKSTEP + f"rerun: {tmp_path / 'live.rrd'}\n")
+    node = Node(tmp_path, ["--params", str(params), "--max-frames", "30"])
+    try:
+        live = node.play(sample2, tmp_path / "live.json")
+        assert node.proc.wait(60) == 0, node.text()[-3000:]
+    finally:
+        node.stop()
+    text = node.text()
+    assert "socialnav live: 30 frames processed, 30 cost maps published, 0 skipped" in text
+    assert len(live["images"]) == 30
+    live_grids = {int(k): v for k, v in live["costmaps"].items()}
+    live_people = {int(k): np.array(v).reshape(-1, 2) for k, v in live["people"].items()}
+    assert sorted(live_grids) == live["images"]  # a cost map for every frame, at its stamp
+    grids, people = _replay_costmaps(sample2, tmp_path / "replay", det)
+    assert sorted(grids) == sorted(live_grids)
+    for ns, g in grids.items():
+        lg = live_grids[ns]
+        assert lg["frame_id"] == g.header.frame_id == "odom"
+        assert (lg["width"], lg["height"]) == (120, 120)
+        assert lg["origin"] == pytest.approx([g.info.origin.position.x, g.info.origin.position.y])
+        # the same messages through the same pairing and FrameProcessor: cell for cell
+        assert np.array_equal(np.array(lg["data"], dtype=np.int8), np.asarray(g.data, np.int8))
+        np.testing.assert_allclose(live_people[ns], people[ns], atol=1e-9)
+    # the people published are the replay's confirmed and remembered tracks
+    lines = [json.loads(x) for x in (tmp_path / "replay" / "tracks.jsonl").read_text().split("\n")
+             if x]
+    last = lines[-1]
+    tracked = np.array(
+        [[t["x"], t["y"]] for t in last["tracks"] if t["state"] != "tentative"]
+    ).reshape(-1, 2)
+    np.testing.assert_allclose(live_people[last["stamp_ns"]], tracked, atol=1e-3)
+    assert len(tracked) >= 3 and max(max(v["data"]) for v in live_grids.values()) == 100
+    from collections import Counter
+
+    from rerun.chunk import RrdReader
+
+    rows = Counter()
+    for chunk in RrdReader(tmp_path / "live.rrd").stream().to_chunks():
+        rows[chunk.entity_path] += chunk.num_rows
+    assert rows["/world/costmap"] == 30
+
+
+def test_ros2_parameters_and_params_file(tmp_path, sample2):
+    # -p and --params-file (node: ros__parameters:) apply over --params; bad values: one line
+    bad = Node(tmp_path, ["--ros-args", "-p", "imgsz:=300"])
+    assert bad.proc.wait(60) == 2
+    err = bad.text()
+    bad.stop()
+    assert err.strip() == (
+        "socialnav: error: ROS parameters: imgsz: a positive multiple of 32, not 300"
+    )
+    unknown = Node(tmp_path, ["--ros-args", "-p", "colour:=red"])
+    assert unknown.proc.wait(60) == 2
+    assert "ROS parameters: unknown parameter 'colour'" in unknown.text()
+    unknown.stop()
+    params = tmp_path / "p.yaml"
+    params.write_text(FAST + "every: 5\n")
+    ros = tmp_path / "nav.yaml"
+    ros.write_text("socialnav:\n  ros__parameters:\n    every: 2\n    use_sim_time: true\n")
+    node = Node(
+        tmp_path,
+        ["--params", str(params), "--max-frames", "10", "--ros-args", "--params-file", str(ros)],
+    )
+    try:
+        node.play(sample2, tmp_path / "live.json", "--realtime")
+        assert node.proc.wait(60) == 0, node.text()[-3000:]
+    finally:
+        node.stop()
+    # every: 2 from the ROS params file won over the 5 of --params: 5 maps of 10 frames
+    assert "10 frames processed, 5 cost maps published" in node.text()
+
+
+def test_ros2_peer_restarts_and_camera_stops(tmp_path, sprites):
+    from bags.sample import write_sample
+
+    bag = write_sample(tmp_path / "s8", sprites, duration=8.0, progress=False)
+    params = tmp_path / "p.yaml"
+    params.write_text(FAST)
+    node = Node(tmp_path, ["--params", str(params)])
+    try:
+        # a camera that stops for 6 s while TF and the lidar go on, played as from a robot
+        first = node.play(bag, tmp_path / "a.json", "--realtime", "--drop-camera", "1.5:7.5")
+        node.wait_for("frames again; publishing resumes", timeout=10)
+        # the player restarts (a new DDS participant), its time starting again
+        second = node.play(bag, tmp_path / "b.json", "--realtime", "--skip", "/tf_static")
+    finally:
+        code = node.stop()
+    text = node.text()
+    assert code == 0, text[-3000:]
+    assert "no frame for 5 s: waiting for /head_front_camera/rgb/image_raw" in text
+    assert "time jumped back: buffers cleared" in text
+    after = [s for s in first["images"] if s >= first["images"][0] + 7.5e9]
+    assert after and all(str(s) in first["received"] for s in after[-5:])  # publishing resumed
+    assert len(second["received"]) >= 0.9 * len(second["images"])  # the static TF was kept
+    m = re.search(r"socialnav live: (\d+) frames processed.* (\d+) tracking restarts", text)
+    assert m is not None and int(m[2]) == 1
+    ids = re.search(r"(\d+) people tracked", text)
+    assert ids is not None and int(ids[1]) <= 2 * 9  # never more ids than people, per restart
+
+
+def test_ros2_missing_tf_is_said_once(tmp_path, sample2):
+    params = tmp_path / "p.yaml"
+    params.write_text(FAST + "world_frame: map\nmax_wait_ms: 100\n")
+    node = Node(tmp_path, ["--params", str(params)])
+    try:
+        node.play(sample2, tmp_path / "a.json", "--realtime")
+    finally:
+        code = node.stop()
+    text = node.text()
+    assert code == 0, text[-3000:]
+    reason = "no camera pose: "
+    assert text.count(reason) == 1 + text.count("socialnav live:")  # told once, then the summary
+    assert re.search(r"0 frames processed, 0 cost maps published, \d+ skipped", text)
+
+
+if __name__ == "__main__":
+    sys.exit(pytest.main([__file__, "-v"]))
