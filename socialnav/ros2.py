@@ -9,8 +9,8 @@
   them, once one appears: reliable to a reliable publisher, best effort to a best-effort one
   (drivers differ; best effort would match both, but Fast DDS loses nearly every 900 kB image
   and a quarter of the camera_infos sent best effort, even on loopback, where reliable
-  delivers them all). ``/tf`` reliable like tf2_ros, ``/tf_static`` reliable + transient local, the outputs
-  reliable + transient local (Nav2's StaticLayer with ``map_subscribe_transient_local: true``).
+  delivers them all). ``/tf`` reliable like tf2_ros, ``/tf_static`` reliable + transient
+  local, the outputs reliable + transient local (Nav2's StaticLayer with ``map_subscribe_transient_local: true``).
 - Callbacks run in a single-threaded executor on a thread of their own and only hand messages
   over; the detector and network run in the caller's thread.
 """
@@ -195,13 +195,13 @@ class Ros2:
             offers = self.node.get_publishers_info_by_topic(topic)
             if not offers:
                 continue
-            reliable = any(
-                o.qos_profile.reliability == ReliabilityPolicy.RELIABLE for o in offers
-            )
+            reliable = any(o.qos_profile.reliability == ReliabilityPolicy.RELIABLE for o in offers)
             qos = QoSProfile(
                 depth=2 if "Image" in name else 20,
                 history=HistoryPolicy.KEEP_LAST,
-                reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
+                reliability=(
+                    ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT
+                ),
             )
             self.node.create_subscription(self._class(name), topic, callback, qos)
             self._deferred.remove(item)

@@ -118,8 +118,9 @@ def test_ros2_node_on_a_real_dds_matches_the_replay(tmp_path, sample2):
         assert np.array_equal(np.array(lg["data"], dtype=np.int8), np.asarray(g.data, np.int8))
         np.testing.assert_allclose(live_people[ns], people[ns], atol=1e-9)
     # the people published are the replay's confirmed and remembered tracks
-    lines = [json.loads(x) for x in (tmp_path / "replay" / "tracks.jsonl").read_text().split("\n")
-             if x]
+    lines = [
+        json.loads(x) for x in (tmp_path / "replay" / "tracks.jsonl").read_text().split("\n") if x
+    ]
     last = lines[-1]
     tracked = np.array(
         [[t["x"], t["y"]] for t in last["tracks"] if t["state"] != "tentative"]
