@@ -10,7 +10,8 @@
   (drivers differ; best effort would match both, but Fast DDS loses nearly every 900 kB image
   and a quarter of the camera_infos sent best effort, even on loopback, where reliable
   delivers them all). ``/tf`` reliable like tf2_ros, ``/tf_static`` reliable + transient
-  local, the outputs reliable + transient local (Nav2's StaticLayer with ``map_subscribe_transient_local: true``).
+  local, the outputs reliable + transient local (Nav2's StaticLayer with
+  ``map_subscribe_transient_local: true``).
 - Callbacks run in a single-threaded executor on a thread of their own and only hand messages
   over; the detector and network run in the caller's thread.
 """
