@@ -1,6 +1,7 @@
 """ROS 2 in its environment (`make ros2`: .venv-ros2, over the project's .venv): rclpy and the
 message packages import, and two processes exchange TF and a latched OccupancyGrid over a real
-DDS (Fast DDS, UDP on loopback) inside a private network namespace, so that nothing reaches the machine's network.
+DDS (Fast DDS, UDP on loopback) inside a private network namespace, so that nothing reaches the
+machine's network.
 
 Run as a script, this file is one side of that exchange: `python test_ros2_env.py pub|sub`.
 """
