@@ -89,7 +89,12 @@ class Ros2:
             context=self.context,
             automatically_declare_parameters_from_overrides=False,
         )
-        self.executor = SingleThreadedExecutor(context=self.context)
+        try:  # the C++ events executor: Python's spends the GIL the detector needs
+            from rclpy.experimental import EventsExecutor
+
+            self.executor = EventsExecutor(context=self.context)
+        except ImportError:
+            self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
         self._deferred: list[tuple[str, str, Callable[[Any], None]]] = []
         self._thread = threading.Thread(target=self._spin, name="rclpy-executor", daemon=True)

@@ -79,14 +79,17 @@ def ros2_python() -> Path | None:
 
 def ros2_env(log_dir: Path) -> dict[str, str]:
     """Environment for DDS peers that find only each other: discovery on the namespace's
-    loopback (UDP), data through shared memory where both ends are on this machine (Fast DDS's
-    default transports: over UDP alone, 900 kB images overflow the socket buffers, and the
-    reliable repairs stall streams for up to seconds). Peers in other namespaces never
-    discover these, so they never share memory with them either."""
+    loopback (UDP), data over TCP and shared memory (Fast DDS's ``LARGE_DATA`` transports,
+    made for camera images: over UDP, 900 kB images overflow the socket buffers and the reliable
+    repairs stall every stream, TF too, for up to a second; scripts/bench_live.py --ros2 got a
+    cost map for 92.9 % of the frames with the default transports, 94.6 % with shared memory
+    alone, 100 % with LARGE_DATA).
+    Peers in other namespaces never discover these, so they never share memory either. A
+    ``FASTDDS_BUILTIN_TRANSPORTS`` already set is kept."""
     env = dict(os.environ)
+    env.setdefault("FASTDDS_BUILTIN_TRANSPORTS", "LARGE_DATA")
     env.update(
         ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
-        FASTDDS_BUILTIN_TRANSPORTS="DEFAULT",
         ROS_LOG_DIR=str(log_dir),
         ROS_HOME=str(log_dir / "home"),
         RCUTILS_COLORIZED_OUTPUT="0",
