@@ -12,7 +12,7 @@ $(STAMP): pyproject.toml
 	# pip takes them from PyPI
 	$(BIN)/pip install --quiet 'torch==2.14.1' 'torchvision==0.29.1' \
 		|| $(BIN)/pip install --quiet 'torch>=2.4' 'torchvision>=0.19'
-	$(BIN)/pip install --quiet -e '.[dev]'
+	$(BIN)/pip install --quiet -e '.[viz,dev]'
 	touch $(STAMP)
 
 demo: $(STAMP)

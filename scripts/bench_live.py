@@ -1,7 +1,7 @@
 """The live nodes on their real middleware: how many camera frames get a cost map, how late.
 
     .venv/bin/python scripts/bench_live.py --ros1|--ros2 [--rate HZ] [--minutes M]
-                                           [--params FILE] [--speed X]
+                                           [--params FILE]
 
 ROS 1: a real master (Debian's rosmaster), ``socialnav live --ros1`` and a player publishing the
 ROS 1 sample recording on its clock, as a robot would (``scripts/ros1_play.py --realtime``).

@@ -107,7 +107,11 @@ def main() -> None:
     for topic, msgtype, _, _ in msgs:
         if topic not in pubs:
             static = topic in (roles["tf_static"], roles["goal"])
-            pubs[topic] = node.create_publisher(_class(msgtype), topic, latched if static else 100)
+            # images: reliable, keep last 10 (image_transport's default); others deeper
+            depth = 10 if topic in (roles["rgb"], roles["depth"]) else 100
+            pubs[topic] = node.create_publisher(
+                _class(msgtype), topic, latched if static else depth
+            )
     from rosgraph_msgs.msg import Clock
 
     clock = node.create_publisher(Clock, "/clock", 10)

@@ -213,14 +213,7 @@ def run_live(
     def on_signal(signum: int, _: Any) -> None:
         stop.set()
 
-    old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
-    try:
-        mw, cfg = _middleware(ros1, cfg, list(ros_args or []), node_name)
-    except ConfigError as err:
-        raise LiveError(str(err)) from err
-    sinks: list[Any] = []
-    rerun = None
-    try:
+    def load(cfg: Config) -> tuple[Any, Any, Any]:
         try:
             calibration = calibration_file(cfg)
             detector = make_detector(
@@ -230,6 +223,20 @@ def run_live(
         except (ReplayError, ModelError, PerceptionError, ValueError, OSError) as err:
             raise LiveError(str(err)) from err
         _warm_up(detector, model)
+        return calibration, detector, model
+
+    # ROS 1: everything loaded before the node registers (rospy waits for a master); ROS 2:
+    # the node first, its parameters may name the model
+    loaded = load(cfg) if ros1 else None
+    old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        mw, cfg = _middleware(ros1, cfg, list(ros_args or []), node_name)
+    except ConfigError as err:
+        raise LiveError(str(err)) from err
+    sinks: list[Any] = []
+    rerun = None
+    try:
+        calibration, detector, model = loaded or load(cfg)
         proc = FrameProcessor(detector, model, cfg, calibration, name=node_name)
         proc.log = mw.warn
         sync = MessageSync(

@@ -33,7 +33,7 @@ def _rr() -> Any:
     try:
         import rerun as rr
     except ImportError as err:  # pragma: no cover - rerun-sdk is a dependency
-        msg = "rerun visualisation needs rerun-sdk: pip install rerun-sdk"
+        msg = "rerun visualisation needs rerun-sdk: pip install 'socialnav[viz]'"
         raise ImportError(msg) from err
     return rr
 

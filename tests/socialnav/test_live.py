@@ -386,3 +386,34 @@ def test_ros1_node_says_what_it_waits_for_and_stops_cleanly(tmp_path, ros_master
     text = log.read_text()
     assert "no frame for 5 s: waiting for /nowhere, /xtion/depth_registered/image_raw" in text
     assert "socialnav live: 0 frames processed, 0 cost maps published, 0 skipped" in text
+
+
+@pytest.mark.skipif(not _debian_ros1(), reason="Debian's ROS 1 packages (rosmaster, rospy) absent")
+def test_ros1_node_exits_with_one_line_when_the_master_goes(tmp_path):
+    master, env = start_ros1_master(tmp_path / "log")
+    params = tmp_path / "params.yaml"
+    params.write_text("detector: pytorch\nimgsz: 320\nfull_every: 1\n")
+    exe = Path(sys.executable).with_name("socialnav")
+    log = tmp_path / "node.err"
+    try:
+        with open(log, "w") as err:
+            node = subprocess.Popen(
+                [str(exe), "live", "--ros1", "--params", str(params)], env=env, stderr=err
+            )
+            try:
+                deadline = time.monotonic() + 120
+                while "no frame for 5 s" not in log.read_text() and time.monotonic() < deadline:
+                    assert node.poll() is None, log.read_text()[-2000:]
+                    time.sleep(0.2)
+                master.terminate()
+                master.wait(10)
+                assert node.wait(60) == 2
+            finally:
+                if node.poll() is None:
+                    node.kill()
+    finally:
+        if master.poll() is None:
+            master.kill()
+    last = log.read_text().strip().splitlines()[-1]
+    assert last.startswith("socialnav: error: the ROS master went away")
+    assert "Traceback" not in log.read_text()

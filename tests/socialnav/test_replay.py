@@ -251,3 +251,31 @@ def test_real_hsr_recording_with_a_calibration_file(tmp_path, capsys):
     ranges = [math.hypot(t["x"], t["y"]) for t in json.loads(line)["tracks"]]
     # the person in front: torso depth 1.736 m (tests/data/hsr_people.json) + body radius
     assert min(abs(r - (1.736 + 0.15)) for r in ranges) <= 0.20
+
+
+def test_goal_outside_the_grid_is_ignored_and_said_once(tmp_path, model, capsys):
+    # 40 m away: the network cannot see it; maps as without a goal, the rerun path skipped
+    from socialnav.viz import RerunSink
+
+    bag = write_recording(tmp_path / "rec", "mcap", n=3)
+    sink = RerunSink(tmp_path / "r.rrd", "far")
+    seen = []
+    s = replay_recording(
+        [bag],
+        tmp_path / "out",
+        OnePerson(),
+        model,
+        Config(goal=(40.0, 40.0), localize=LocalizeConfig(min_valid=4)),
+        progress=False,
+        sink=lambda r: (seen.append(r.goal_xy), sink(r)),
+    )
+    sink.close()
+    assert seen == [None, None, None]
+    assert s["frames_goal_outside_grid"] == 3 and s["frames"]["costmaps"] == 3
+    err = capsys.readouterr().err
+    assert err.count("outside the 24 m grid: cost maps ignore it") == 1
+    assert "the goal (40.0, 40.0) is 56.6 m from the robot" in err  # hypot(40, 40), robot at 0
+    near = replay_recording(
+        [bag], tmp_path / "near", OnePerson(), model, Config(goal=(5.0, 0.0)), progress=False
+    )
+    assert near["frames_goal_outside_grid"] == 0

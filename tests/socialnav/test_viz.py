@@ -50,3 +50,55 @@ def test_rerun_missing_folder_is_created(tmp_path):
     sink = RerunSink(tmp_path / "a" / "b.rrd")
     sink.close()
     assert (tmp_path / "a" / "b.rrd").is_file()
+
+
+def test_rerun_streams_to_a_running_viewer(tmp_path):
+    # a viewer stand-in: the rerun binary as a server on loopback saving what it receives
+    import socket
+    import subprocess
+    import sys
+    import time
+    from pathlib import Path
+
+    from rerun.chunk import RrdReader
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    exe = Path(sys.executable).with_name("rerun")
+    got = tmp_path / "received.rrd"
+    env = {"HOME": str(tmp_path), "PATH": "/usr/bin:/bin", "RERUN_ANALYTICS": "0"}
+    server = subprocess.Popen(
+        [str(exe), "--port", str(port), "--save", str(got)],
+        env=env,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        start_new_session=True,
+    )
+    try:
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline:  # until it listens
+            with socket.socket() as c:
+                if c.connect_ex(("127.0.0.1", port)) == 0:
+                    break
+            assert server.poll() is None, server.stderr.read().decode()[-2000:]
+            time.sleep(0.1)
+        bag = write_recording(tmp_path / "rec", "mcap", n=4)
+        sink = RerunSink(None, "live", url=f"rerun+http://127.0.0.1:{port}/proxy")
+        cfg = Config(localize=LocalizeConfig(min_valid=4))
+        replay_recording(
+            [bag], tmp_path / "out", OnePerson(), load_model(), cfg, progress=False, sink=sink
+        )
+        sink.close()
+        time.sleep(1.0)
+    finally:
+        server.terminate()
+        try:
+            server.wait(20)
+        except subprocess.TimeoutExpired:
+            server.kill()
+            server.wait(10)
+    rows: Counter[str] = Counter()
+    for chunk in RrdReader(got).stream().to_chunks():
+        rows[chunk.entity_path] += chunk.num_rows
+    assert rows["/world/costmap"] == 4 and rows["/world/camera/image"] == 4

@@ -204,6 +204,18 @@ def test_time_going_backwards_is_refused():
         tr.update(999 * MS)
 
 
+def test_reset_forgets_tracks_and_time_but_not_ids_or_clearings():
+    tr = Tracker()
+    make_memory(tr, 2.0, 0.0)
+    tr.cleared.append((1, 5 * MS))  # as if the lidar had removed one
+    tr.reset()
+    assert tr.tracks() == [] and tr.stamp_ns is None
+    t = confirmed_at(tr, 3.0, 1.0, t0=0)  # time starts again: no "backwards" error
+    (track,) = tr.tracks()
+    assert track.id == 2 and track.state == CONFIRMED  # a new id, never 1 again
+    assert tr.cleared == [(1, 5 * MS)] and t == 500 * MS
+
+
 def test_spot_view_hand_computed():
     ranges = np.full(181, 10.0)  # 1° steps over ±90°
     ranges[90] = np.nan  # the ray straight ahead returned nothing usable
