@@ -92,11 +92,15 @@ def test_rerun_streams_to_a_running_viewer(tmp_path):
         sink.close()
         time.sleep(1.0)
     finally:
-        server.terminate()
+        # the rerun script runs the viewer binary as its child: end the session it leads
+        import os
+        import signal
+
+        os.killpg(server.pid, signal.SIGTERM)
         try:
             server.wait(20)
         except subprocess.TimeoutExpired:
-            server.kill()
+            os.killpg(server.pid, signal.SIGKILL)
             server.wait(10)
     rows: Counter[str] = Counter()
     for chunk in RrdReader(got).stream().to_chunks():
