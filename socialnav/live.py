@@ -29,7 +29,26 @@ from bags.reader import TopicMap
 from costmap.grid import GRID, INPUT_CHANNELS
 from socialnav.config import Config
 
-__all__ = ["LiveError", "Middleware", "run_live"]
+__all__ = ["ROLE_TYPES", "LiveError", "Middleware", "message_type", "run_live"]
+
+#: The message type each role's topic carries (images: or CompressedImage, see message_type).
+ROLE_TYPES = {
+    "rgb": "sensor_msgs/msg/Image",
+    "depth": "sensor_msgs/msg/Image",
+    "camera_info": "sensor_msgs/msg/CameraInfo",
+    "scan": "sensor_msgs/msg/LaserScan",
+    "tf": "tf2_msgs/msg/TFMessage",
+    "tf_static": "tf2_msgs/msg/TFMessage",
+    "goal": "geometry_msgs/msg/PoseStamped",
+}
+
+
+def message_type(role: str, topic: str) -> str:
+    """The type of a role's topic: CompressedImage for ``…/compressed[Depth]`` images."""
+    if role in ("rgb", "depth") and topic.endswith(("/compressed", "/compressedDepth")):
+        return "sensor_msgs/msg/CompressedImage"
+    return ROLE_TYPES[role]
+
 
 #: After this long without a frame the node says what it waits for (again every as long).
 QUIET_S = 5.0
@@ -260,7 +279,7 @@ def run_live(
         # subscribe last, once everything is ready: a frame that waited for a slow start
         # would be dropped for the next one
         topics = cfg.topic_map(ros1)
-        for role in ("rgb", "depth", "camera_info", "scan", "tf", "tf_static", "goal"):
+        for role in ROLE_TYPES:
             topic = getattr(topics, role)
             if not topic or (role == "goal" and cfg.goal is not None):
                 continue

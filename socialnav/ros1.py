@@ -13,7 +13,7 @@ from pathlib import Path
 from typing import Any
 
 from bags.messages import MessageFactory
-from socialnav.live import LiveError
+from socialnav.live import LiveError, message_type
 
 __all__ = ["Ros1"]
 
@@ -39,22 +39,9 @@ def _import_rospy() -> Any:
     return rospy
 
 
-_CLASSES = {
-    "rgb": "sensor_msgs/msg/Image",
-    "depth": "sensor_msgs/msg/Image",
-    "camera_info": "sensor_msgs/msg/CameraInfo",
-    "scan": "sensor_msgs/msg/LaserScan",
-    "tf": "tf2_msgs/msg/TFMessage",
-    "tf_static": "tf2_msgs/msg/TFMessage",
-    "goal": "geometry_msgs/msg/PoseStamped",
-}
-
-
 def message_class(factory: MessageFactory, role: str, topic: str) -> type:
     """The class a role's topic carries (CompressedImage for ``…/compressed[Depth]``)."""
-    name = _CLASSES[role]
-    if role in ("rgb", "depth") and topic.endswith(("/compressed", "/compressedDepth")):
-        name = "sensor_msgs/msg/CompressedImage"
+    name = message_type(role, topic)
     try:
         return factory._t[name]
     except (ImportError, AttributeError) as err:

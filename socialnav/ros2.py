@@ -24,20 +24,9 @@ from typing import Any
 
 from bags.messages import MessageFactory
 from socialnav.config import KEYS, Config, ConfigError
-from socialnav.live import LiveError
+from socialnav.live import ROLE_TYPES, LiveError, message_type
 
 __all__ = ["Ros2"]
-
-_CLASSES = {
-    "rgb": "sensor_msgs/msg/Image",
-    "depth": "sensor_msgs/msg/Image",
-    "camera_info": "sensor_msgs/msg/CameraInfo",
-    "scan": "sensor_msgs/msg/LaserScan",
-    "tf": "tf2_msgs/msg/TFMessage",
-    "tf_static": "tf2_msgs/msg/TFMessage",
-    "goal": "geometry_msgs/msg/PoseStamped",
-}
-_ROLES = ("rgb", "depth", "camera_info", "scan", "tf", "tf_static", "goal")
 
 
 def _import_rclpy() -> Any:
@@ -71,7 +60,11 @@ class Ros2:
 
         self.factory = MessageFactory.for_client(ros1=False)
         self._classes: dict[str, type] = {}
-        for n in (*_CLASSES.values(), "nav_msgs/msg/OccupancyGrid", "geometry_msgs/msg/PoseArray"):
+        for n in (
+            *ROLE_TYPES.values(),
+            "nav_msgs/msg/OccupancyGrid",
+            "geometry_msgs/msg/PoseArray",
+        ):
             self._class(n)
         self.context = rclpy.context.Context()
         try:
@@ -131,7 +124,7 @@ class Ros2:
         for key in KEYS:
             if key == "topics":
                 topics = {}
-                for role in _ROLES:
+                for role in ROLE_TYPES:
                     name = f"topics.{role}"
                     self.node.declare_parameter(name, cfg.topics.get(role), dyn)
                     if name in overrides:
@@ -181,17 +174,15 @@ class Ros2:
         )
 
     def subscribe(self, role: str, topic: str, callback: Callable[[Any], None]) -> None:
-        name = _CLASSES[role]
-        if role in ("rgb", "depth") and topic.endswith(("/compressed", "/compressedDepth")):
-            name = "sensor_msgs/msg/CompressedImage"
+        name = message_type(role, topic)
         cls = self._class(name)
         if role in ("rgb", "depth", "camera_info", "scan"):
             self._deferred.append((topic, name, callback))
-            self._subscribe_images()
+            self._subscribe_sensors()
             return
         self.node.create_subscription(cls, topic, callback, self._qos(role))
 
-    def _subscribe_images(self) -> None:
+    def _subscribe_sensors(self) -> None:
         """Subscribe each sensor topic with its publisher's reliability, once there is one
         (best effort matches either kind, but loses large messages)."""
         from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -232,7 +223,7 @@ class Ros2:
 
     def check(self) -> None:
         if self._deferred:
-            self._subscribe_images()
+            self._subscribe_sensors()
         if not self._thread.is_alive() and self.context.ok():
             msg = "the ROS 2 executor stopped"
             raise LiveError(msg)
