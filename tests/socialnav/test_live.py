@@ -298,6 +298,27 @@ def _replay_costmaps(bag: Path, out: Path, detector_args: dict) -> tuple[dict, d
     return grids, people
 
 
+def assert_live_equals_replay(live: dict, bag: Path, out: Path, det: dict) -> tuple[dict, dict]:
+    """A node's 30 published maps (a player's OUT.json) equal ``socialnav replay``'s on the same
+    recording, cell for cell, with the same people; returns the node's maps and people."""
+    assert len(live["images"]) == 30
+    live_grids = {int(k): v for k, v in live["costmaps"].items()}
+    live_people = {int(k): np.array(v).reshape(-1, 2) for k, v in live["people"].items()}
+    assert sorted(live_grids) == live["images"]  # a cost map for every frame, at its stamp
+    grids, people = _replay_costmaps(bag, out, det)
+    assert sorted(grids) == sorted(live_grids)
+    for ns, g in grids.items():
+        lg = live_grids[ns]
+        assert lg["frame_id"] == g.header.frame_id == "odom"
+        assert (lg["width"], lg["height"]) == (120, 120)
+        assert lg["resolution"] == pytest.approx(0.2)
+        assert lg["origin"] == pytest.approx([g.info.origin.position.x, g.info.origin.position.y])
+        # the same messages through the same pairing and FrameProcessor: cell for cell
+        assert np.array_equal(np.array(lg["data"], dtype=np.int8), np.asarray(g.data, np.int8))
+        np.testing.assert_allclose(live_people[ns], people[ns], atol=1e-9)
+    return live_grids, live_people
+
+
 @pytest.mark.skipif(not _debian_ros1(), reason="Debian's ROS 1 packages (rosmaster, rospy) absent")
 def test_ros1_node_on_a_real_master_matches_the_replay(tmp_path, sprites, ros_master):
     from bags.sample import write_sample
@@ -334,22 +355,7 @@ def test_ros1_node_on_a_real_master_matches_the_replay(tmp_path, sprites, ros_ma
     assert node.returncode == 0, node_err[-2000:]
     assert "socialnav live: 30 frames processed, 30 cost maps published" in node_err
     live = json.loads(out_json.read_text())
-    assert len(live["images"]) == 30
-    live_grids = {int(k): v for k, v in live["costmaps"].items()}
-    live_people = {int(k): np.array(v).reshape(-1, 2) for k, v in live["people"].items()}
-    assert sorted(live_grids) == live["images"]  # a cost map for every frame, at its stamp
-
-    grids, people = _replay_costmaps(bag, tmp_path / "replay", det)
-    assert sorted(grids) == sorted(live_grids)
-    for ns, g in grids.items():
-        lg = live_grids[ns]
-        assert lg["frame_id"] == g.header.frame_id == "odom"
-        assert (lg["width"], lg["height"]) == (120, 120)
-        assert lg["resolution"] == pytest.approx(0.2)
-        assert lg["origin"] == pytest.approx([g.info.origin.position.x, g.info.origin.position.y])
-        # the same frames through the same FrameProcessor: the same cost map, cell for cell
-        assert np.array_equal(np.array(lg["data"], dtype=np.int8), np.asarray(g.data, np.int8))
-        np.testing.assert_allclose(live_people[ns], people[ns], atol=1e-9)
+    live_grids, live_people = assert_live_equals_replay(live, bag, tmp_path / "replay", det)
     # the rerun recording holds every frame
     from rerun.chunk import RrdReader
 

@@ -20,7 +20,7 @@ from tests.middleware import (
     ros2_env,
     ros2_python,
 )
-from tests.socialnav.test_live import _replay_costmaps
+from tests.socialnav.test_live import assert_live_equals_replay
 
 PY = ros2_python()
 PLAYER = ROOT / "scripts" / "ros2_play.py"
@@ -103,20 +103,7 @@ def test_ros2_node_on_a_real_dds_matches_the_replay(tmp_path, sample2):
         node.stop()
     text = node.text()
     assert "socialnav live: 30 frames processed, 30 cost maps published, 0 skipped" in text
-    assert len(live["images"]) == 30
-    live_grids = {int(k): v for k, v in live["costmaps"].items()}
-    live_people = {int(k): np.array(v).reshape(-1, 2) for k, v in live["people"].items()}
-    assert sorted(live_grids) == live["images"]  # a cost map for every frame, at its stamp
-    grids, people = _replay_costmaps(sample2, tmp_path / "replay", det)
-    assert sorted(grids) == sorted(live_grids)
-    for ns, g in grids.items():
-        lg = live_grids[ns]
-        assert lg["frame_id"] == g.header.frame_id == "odom"
-        assert (lg["width"], lg["height"]) == (120, 120)
-        assert lg["origin"] == pytest.approx([g.info.origin.position.x, g.info.origin.position.y])
-        # the same messages through the same pairing and FrameProcessor: cell for cell
-        assert np.array_equal(np.array(lg["data"], dtype=np.int8), np.asarray(g.data, np.int8))
-        np.testing.assert_allclose(live_people[ns], people[ns], atol=1e-9)
+    live_grids, live_people = assert_live_equals_replay(live, sample2, tmp_path / "replay", det)
     # the people published are the replay's confirmed and remembered tracks
     lines = [
         json.loads(x) for x in (tmp_path / "replay" / "tracks.jsonl").read_text().split("\n") if x
