@@ -7,7 +7,9 @@ obstacle, finds a path from the robot (grid centre) to the goal that
   first → … → last person) at the tail — not in front of the last person — and then stays in
   line to the goal; so it never passes between queued people or between the first and the goal;
 - for every group: never enters the members' convex hull (for two people: never crosses the
-  segment between them).
+  segment between them);
+- for a scene with neither (a goal alone, perhaps people passing by): the social map puts no
+  obstacle (cost ≥ the planner's threshold) on the straight line from the robot to the goal.
 """
 
 from __future__ import annotations
@@ -27,9 +29,11 @@ from costmap.scenes import LabelConfig, Scene, queue_polyline
 
 __all__ = [
     "PAPER_SUCCESS",
+    "TARGETS",
     "Criteria",
     "SetResult",
     "check_path",
+    "check_straight_line",
     "evaluate_costs",
     "evaluation_table",
     "plan_scene",
@@ -39,6 +43,20 @@ __all__ = [
 
 #: Success rates of the paper's Table 1 [%].
 PAPER_SUCCESS = {"queue": 95.75, "groups": 98.67, "mixed": 97.33}
+
+#: The project's targets for the shipped weights on each test set [%] (``costmap/MODEL.md``).
+TARGETS = {
+    "queue": 99.5,
+    "groups": 99.5,
+    "mixed": 99.5,
+    "spacing-1.5-2.0": 95.0,
+    "spacing-2.0-2.5": 95.0,
+    "spacing-2.5-3.0": 95.0,
+    "curved": 98.0,
+    "goal-groups": 95.0,
+    "queue-groups": 99.0,
+    "passers-by": 99.5,
+}
 
 
 @dataclass(frozen=True)
@@ -107,8 +125,28 @@ def plan_scene(
     return None if cells is None else spec.cell_to_world(cells[:, 0], cells[:, 1])
 
 
+def check_straight_line(
+    cost: np.ndarray,
+    scene: Scene,
+    spec: GridSpec = GRID,
+    cfg: PlannerConfig = PlannerConfig(),
+    crit: Criteria = Criteria(),
+) -> str:
+    """Why the straight line robot → goal is not free of social obstacles; ``""`` when it is."""
+    if scene.goal is None:
+        msg = "scene has no goal"
+        raise ValueError(msg)
+    pts = densify(np.vstack([np.zeros(2), scene.goal]), crit.step)
+    rows, cols = spec.world_to_cell(pts)
+    if np.any(cost[rows, cols] >= cfg.obstacle_threshold):
+        return "social obstacle on the straight path"
+    return ""
+
+
 def _one(args: tuple[np.ndarray, Scene, PlannerConfig, Criteria]) -> str:
     cost, scene, cfg, crit = args
+    if not scene.queue and not scene.groups:
+        return check_straight_line(cost, scene, cfg=cfg, crit=crit)
     return check_path(plan_scene(cost, scene, cfg=cfg), scene, crit)
 
 
@@ -197,9 +235,9 @@ def run_evaluation(
 
 
 def evaluation_table(results: dict[str, dict[str, SetResult]]) -> str:
-    """Plain-text table: set, samples, each source's success %, the paper's %."""
+    """Plain-text table: set, samples, each source's success %, the paper's %, our target %."""
     sources = list(next(iter(results.values())).keys()) if results else []
-    head = ["set", "samples", *[f"{s} %" for s in sources], "paper (Table 1) %"]
+    head = ["set", "samples", *[f"{s} %" for s in sources], "paper (Table 1) %", "target %"]
     rows = [head]
     for name, res in results.items():
         n = len(next(iter(res.values())).reasons)
@@ -208,7 +246,8 @@ def evaluation_table(results: dict[str, dict[str, SetResult]]) -> str:
                 name,
                 str(n),
                 *[f"{res[s].success_rate:.2f}" for s in sources],
-                f"{PAPER_SUCCESS[name]:.2f}",
+                f"{PAPER_SUCCESS[name]:.2f}" if name in PAPER_SUCCESS else "-",
+                f"{TARGETS[name]:.1f}" if name in TARGETS else "-",
             ]
         )
     widths = [max(len(r[i]) for r in rows) for i in range(len(head))]
@@ -227,9 +266,10 @@ def evaluation_table(results: dict[str, dict[str, SetResult]]) -> str:
 def quick_success(net: torch.nn.Module, n: int = 100) -> dict[str, float]:
     """Success % of a network (in training) on the first ``n`` scenes of each test set."""
     from costmap.io import load_test_set
+    from costmap.scenes import TEST_SETS
 
     metrics = {}
-    for name in PAPER_SUCCESS:
+    for name in TEST_SETS:
         scenes = load_test_set(name, n)
         x = torch.from_numpy(np.stack([rasterize(s.people, s.goal) for s in scenes]))
         with torch.inference_mode():

@@ -21,6 +21,7 @@ from costmap.geometry import (
 from costmap.grid import GRID, GridSpec
 
 __all__ = [
+    "SET_GROUPS",
     "TEST_SETS",
     "GroupParams",
     "LabelConfig",
@@ -177,13 +178,14 @@ class QueueParams:
         n_people: inclusive range of queued people.
         spacing: range of the distance between neighbours, and from the goal to the first [m].
         lateral: maximal deviation of each person from the queue's axis, to each side [m].
-        bend: maximal sideways drift of the axis at the tail (a curved queue) [m]; 0 is straight.
+        bend: range of the sideways drift of a curved queue's axis, 10 m along it [m]; the axis
+            is then a circular arc (smooth, one way, to either side), ``(0, 0)`` is straight.
     """
 
     n_people: tuple[int, int] = (2, 15)
     spacing: tuple[float, float] = (0.5, 1.5)
     lateral: float = 0.5
-    bend: float = 0.0
+    bend: tuple[float, float] = (0.0, 0.0)
 
 
 @dataclass(frozen=True)
@@ -218,6 +220,13 @@ class SceneParams:
         goal_group_clearance: least distance from the goal to any group's hull [m].
         group_near_goal: when set, the first group's hull is at most this far from the goal [m]
             (beside the head of a queue, where the U is closed); the other clearances still hold.
+        group_near_tail: when set (with a queue), the first group's hull is at most this far
+            from the last queued person [m]; with ``group_near_goal`` too, head or tail by chance.
+        goal_near_group: with groups and no queue, the goal is put this far (range, [m]) from
+            the hull of one of the groups, on any side (a group beside the goal).
+        passer_gap: least distance of a passer-by from anyone else, the goal and the queue's line
+            and approach [m]: farther than a queue's largest gap, so it never reads as queued.
+        passer_path_gap: least distance of a passer-by from the straight line robot → goal [m].
         edge_margin: least distance of people and goal from the grid's edge [m].
         robot_clearance: least distance from the robot to any queue or group label [m].
         label: label shapes (used to keep scenes from overlapping).
@@ -232,13 +241,17 @@ class SceneParams:
     min_goal_distance: float = 3.0
     goal_group_clearance: float = 1.3
     group_near_goal: float | None = None
+    group_near_tail: float | None = None
+    goal_near_group: tuple[float, float] | None = None
+    passer_gap: float = 3.5
+    passer_path_gap: float = 0.0
     edge_margin: float = 1.0
     robot_clearance: float = 0.6
     label: LabelConfig = field(default_factory=LabelConfig)
 
 
 TEST_SETS: dict[str, tuple[SceneParams, int, int]] = {
-    # name: (parameters, number of scenes, seed) — the paper's Table 1
+    # name: (parameters, number of scenes, seed) — the paper's Table 1, then past its limits
     "queue": (SceneParams(queue=QueueParams(n_people=(2, 15))), 400, 1001),
     "groups": (
         SceneParams(
@@ -256,7 +269,67 @@ TEST_SETS: dict[str, tuple[SceneParams, int, int]] = {
         300,
         1003,
     ),
+    # sparse queues: people keep 1.5–3 m apart (the paper's queues fail at ≈ 3 m)
+    "spacing-1.5-2.0": (
+        SceneParams(queue=QueueParams(n_people=(2, 8), spacing=(1.5, 2.0))),
+        200,
+        1011,
+    ),
+    "spacing-2.0-2.5": (
+        SceneParams(queue=QueueParams(n_people=(2, 7), spacing=(2.0, 2.5))),
+        200,
+        1012,
+    ),
+    "spacing-2.5-3.0": (
+        SceneParams(queue=QueueParams(n_people=(2, 6), spacing=(2.5, 3.0))),
+        200,
+        1013,
+    ),
+    # queues along a curved counter or wall: the line drifts 0.5–2.5 m sideways over 10 m
+    "curved": (
+        SceneParams(queue=QueueParams(n_people=(3, 12), lateral=0.3, bend=(0.5, 2.5))),
+        200,
+        1014,
+    ),
+    # the goal 0.45–1 m from a group (the paper: "groups near the goal mistaken for a queue")
+    "goal-groups": (
+        SceneParams(
+            groups=GroupParams(n_groups=(1, 4), n_people=(2, 5)), goal_near_group=(0.45, 1.0)
+        ),
+        200,
+        1015,
+    ),
+    # a group within 2.5 m of the queue's head or of its last person
+    "queue-groups": (
+        SceneParams(
+            queue=QueueParams(n_people=(2, 9)),
+            groups=GroupParams(n_groups=(1, 3), n_people=(2, 4)),
+            group_near_goal=2.5,
+            group_near_tail=2.5,
+            goal_group_clearance=1.0,
+        ),
+        200,
+        1016,
+    ),
+    # a goal alone, with 0–5 people passing by (at least 0.8 m off the straight line to it)
+    "passers-by": (SceneParams(passers_by=(0, 5), passer_path_gap=0.8), 400, 1017),
 }
+
+#: Named selections of test sets (``socialnav eval --set``).
+SET_GROUPS: dict[str, tuple[str, ...]] = {
+    "paper": ("queue", "groups", "mixed"),
+    "sparse": ("spacing-1.5-2.0", "spacing-2.0-2.5", "spacing-2.5-3.0"),
+    "all-limits": (
+        "spacing-1.5-2.0",
+        "spacing-2.0-2.5",
+        "spacing-2.5-3.0",
+        "curved",
+        "goal-groups",
+        "queue-groups",
+        "passers-by",
+    ),
+}
+SET_GROUPS["all"] = SET_GROUPS["paper"] + SET_GROUPS["all-limits"]
 
 _MAX_TRIES = 200
 
@@ -277,6 +350,9 @@ class _Placement:
     def inside(self, pts: np.ndarray) -> bool:
         return bool(np.all(np.abs(pts) <= self.limit))
 
+    def people_of(self, idx: tuple[int, ...]) -> np.ndarray:
+        return np.asarray([self.people[i] for i in idx]).reshape(-1, 2)
+
     def add(self, pts: np.ndarray) -> tuple[int, ...]:
         start = len(self.people)
         self.people.extend(np.asarray(pts).reshape(-1, 2))
@@ -284,13 +360,26 @@ class _Placement:
 
 
 def _queue_shape(rng: np.random.Generator, qp: QueueParams) -> np.ndarray:
-    """Queued people relative to the goal, axis along +x: (n, 2)."""
+    """Queued people relative to the goal, axis along +x: (n, 2).
+
+    A curved axis is the circular arc tangent to +x at the goal that drifts ``b`` sideways 10 m
+    along x (radius (100 + b²) / 2b); people stand at their arc length along it, each moved
+    ``lateral`` at most along the arc's normal.
+    """
     n = int(rng.integers(qp.n_people[0], qp.n_people[1] + 1))
     s = np.cumsum(rng.uniform(*qp.spacing, size=n))
     lat = rng.uniform(-qp.lateral, qp.lateral, size=n)
-    if qp.bend > 0:
-        lat = lat + rng.uniform(-qp.bend, qp.bend) * (s / s[-1]) ** 2
-    return np.stack([s, lat], axis=1)
+    if qp.bend[1] <= 0:
+        return np.stack([s, lat], axis=1)
+    b = rng.uniform(*qp.bend) * rng.choice([-1.0, 1.0])
+    if abs(b) < 1e-6:
+        return np.stack([s, lat], axis=1)
+    radius = (100.0 + b * b) / (2.0 * abs(b))
+    phi = s / radius
+    side = np.sign(b)
+    axis = np.stack([radius * np.sin(phi), side * radius * (1.0 - np.cos(phi))], axis=1)
+    normal = np.stack([-np.sin(phi), side * np.cos(phi)], axis=1)
+    return axis + (side * lat)[:, None] * normal
 
 
 def _rot(theta: float) -> np.ndarray:
@@ -355,21 +444,23 @@ def _place_group(rng: np.random.Generator, pl: _Placement, n: int) -> bool:
     assert gp is not None
     shape = _group_shape(rng, n, gp)
     m = cfg.group_margin
-    near = pl.p.group_near_goal if pl.goal is not None and not pl.hulls else None
+    anchor, near = _group_anchor(rng, pl)
     for _ in range(_MAX_TRIES):
         if near is None:
             pts = shape + rng.uniform(-pl.limit, pl.limit, size=2)
         else:
-            # centre at a random bearing from the goal, the hull's near side within ``near``
-            # (and no nearer than the queue's keep-out, of which the goal is a vertex)
+            # centre at a random bearing from the anchor, the hull's near side within ``near``
+            # (and no nearer than the queue's keep-out, of which the anchor is a vertex)
             reach = float(np.linalg.norm(shape, axis=1).max())
             a = rng.uniform(0, 2 * np.pi)
             off = rng.uniform(min(_queue_gap(cfg), near), near)
-            pts = shape + pl.goal + (reach + off) * np.array([np.cos(a), np.sin(a)])
+            pts = shape + anchor + (reach + off) * np.array([np.cos(a), np.sin(a)])
         if not pl.inside(pts):
             continue
         hull = convex_region(pts)
-        if near is not None and region_distance(pl.goal[None], hull)[0] > near:
+        if near is not None and region_distance(anchor[None], hull)[0] > near:
+            continue
+        if pl.goal is not None and _reads_as_queue(pl.goal, pts):
             continue
         if region_distance(np.zeros((1, 2)), hull)[0] < m + pl.p.robot_clearance:
             continue
@@ -387,6 +478,39 @@ def _place_group(rng: np.random.Generator, pl: _Placement, n: int) -> bool:
         pl.hulls.append(hull)
         return True
     return False
+
+
+def _group_anchor(
+    rng: np.random.Generator, pl: _Placement
+) -> tuple[np.ndarray | None, float | None]:
+    """Where the first group must stand near (goal or queue tail) and how near [m], if at all."""
+    if pl.hulls or pl.goal is None:
+        return None, None
+    head, tail = pl.p.group_near_goal, pl.p.group_near_tail if pl.queue else None
+    if head is not None and tail is not None:
+        if rng.random() < 0.5:
+            head = None
+        else:
+            tail = None
+    if tail is not None:
+        return pl.people[pl.queue[-1]], tail
+    if head is not None:
+        return pl.goal, head
+    return None, None
+
+
+def _reads_as_queue(goal: np.ndarray, members: np.ndarray) -> bool:
+    """Whether a pair stands like a queue of two: within 1 m of the goal, one behind the other.
+
+    The rule (``costmap/MODEL.md``): two people near a goal whose line points at it (within 60°)
+    queue for it; side by side they talk. Scenes never call such a pair a group.
+    """
+    if len(members) != 2 or region_distance(goal[None], members)[0] >= 1.0:
+        return False
+    axis = members[1] - members[0]
+    radial = members.mean(axis=0) - goal
+    denom = np.linalg.norm(axis) * np.linalg.norm(radial)
+    return bool(denom > 1e-9 and abs(axis @ radial) / denom > 0.5)
 
 
 def _baseline_crosses(goal: np.ndarray, pl: _Placement, hull: np.ndarray, spec: GridSpec) -> bool:
@@ -423,6 +547,8 @@ def _place_goal_behind_group(rng: np.random.Generator, pl: _Placement, spec: Gri
             continue
         if any(region_distance(goal[None], h)[0] < pl.p.goal_group_clearance for h in pl.hulls):
             continue
+        if any(_reads_as_queue(goal, pl.people_of(g)) for g in pl.groups):
+            continue
         line = densify(np.vstack([np.zeros(2), goal]), 0.05)
         if path_enters_region(line, hull) and (
             not pl.p.baseline_crosses_group or _baseline_crosses(goal, pl, hull, spec)
@@ -439,6 +565,35 @@ def _place_free_goal(rng: np.random.Generator, pl: _Placement) -> bool:
             continue
         if any(region_distance(goal[None], h)[0] < pl.p.goal_group_clearance for h in pl.hulls):
             continue
+        if any(_reads_as_queue(goal, pl.people_of(g)) for g in pl.groups):
+            continue
+        pl.goal = goal
+        return True
+    return False
+
+
+def _place_goal_near_group(
+    rng: np.random.Generator, pl: _Placement, near: tuple[float, float]
+) -> bool:
+    """The goal ``near`` from one group's hull, on any side of it, clear of the other groups."""
+    for _ in range(_MAX_TRIES):
+        k = int(rng.integers(len(pl.hulls)))
+        hull = pl.hulls[k]
+        c = hull.mean(axis=0)
+        a = rng.uniform(0, 2 * np.pi)
+        u = np.array([np.cos(a), np.sin(a)])
+        reach = float(np.max((hull - c) @ u))
+        goal = c + u * (max(reach, 0.0) + rng.uniform(*near))
+        d = region_distance(goal[None], hull)[0]
+        if not near[0] <= d <= near[1]:
+            continue
+        if not pl.inside(goal) or np.linalg.norm(goal) < pl.p.min_goal_distance:
+            continue
+        others = [h for i, h in enumerate(pl.hulls) if i != k]
+        if any(region_distance(goal[None], h)[0] < near[0] for h in others):
+            continue
+        if any(_reads_as_queue(goal, pl.people_of(g)) for g in pl.groups):
+            continue
         pl.goal = goal
         return True
     return False
@@ -446,17 +601,22 @@ def _place_free_goal(rng: np.random.Generator, pl: _Placement) -> bool:
 
 def _place_passer_by(rng: np.random.Generator, pl: _Placement) -> bool:
     cfg = pl.p.label
+    gap = pl.p.passer_gap
     for _ in range(_MAX_TRIES):
         p = rng.uniform(-pl.limit, pl.limit, size=2)
         if np.linalg.norm(p) < 1.0:
             continue
-        if pl.people and np.min(np.linalg.norm(np.asarray(pl.people) - p, axis=1)) < 2.5:
+        if pl.people and np.min(np.linalg.norm(np.asarray(pl.people) - p, axis=1)) < gap:
             continue
-        if pl.goal is not None and np.linalg.norm(pl.goal - p) < 2.5:
+        if pl.goal is not None and np.linalg.norm(pl.goal - p) < gap:
             continue
+        if pl.goal is not None and pl.p.passer_path_gap > 0:
+            d, _ = polyline_nearest(p[None], np.vstack([np.zeros(2), pl.goal]))
+            if d[0] < pl.p.passer_path_gap:
+                continue
         if pl.queue_keepout is not None:
             d, _ = polyline_nearest(p[None], pl.queue_keepout)
-            if d[0] < 2.5:
+            if d[0] < gap:
                 continue
         if any(region_distance(p[None], h)[0] < 2 * cfg.group_margin + 1.0 for h in pl.hulls):
             continue
@@ -482,11 +642,12 @@ def sample_scene(rng: np.random.Generator, params: SceneParams, spec: GridSpec =
             if not all(_place_group(rng, pl, int(n)) for n in sizes):
                 continue
         if pl.goal is None and params.goal:
-            placed = (
-                _place_goal_behind_group(rng, pl, spec)
-                if params.goal_crosses_group and pl.hulls
-                else _place_free_goal(rng, pl)
-            )
+            if params.goal_near_group is not None and pl.hulls:
+                placed = _place_goal_near_group(rng, pl, params.goal_near_group)
+            elif params.goal_crosses_group and pl.hulls:
+                placed = _place_goal_behind_group(rng, pl, spec)
+            else:
+                placed = _place_free_goal(rng, pl)
             if not placed:
                 continue
         lo, hi = params.passers_by
@@ -514,22 +675,34 @@ def generate_test_set(name: str, n: int | None = None, seed: int | None = None) 
     return [sample_scene(rng, params) for _ in range(count if n is None else n)]
 
 
-# Training mixes the test families with wider ranges and distractors.
+# Training mixes the test families with wider ranges and distractors (weights in %).
 _TRAIN_FAMILIES: tuple[tuple[float, SceneParams], ...] = (
     (
-        0.22,
+        # the paper's queues
+        16,
         SceneParams(queue=QueueParams(n_people=(1, 15)), passers_by=(0, 3), min_goal_distance=1.5),
     ),
     (
-        0.10,
+        # sparse queues: gaps up to 3 m are one queue (passers-by keep 3.5 m from everyone)
+        14,
         SceneParams(
-            queue=QueueParams(n_people=(2, 12), spacing=(0.5, 2.2), lateral=0.6, bend=1.2),
+            queue=QueueParams(n_people=(2, 9), spacing=(1.4, 3.0), lateral=0.5),
             passers_by=(0, 2),
             min_goal_distance=1.5,
         ),
     ),
     (
-        0.18,
+        # curved queues, drifting up to 3 m sideways over 10 m, a little wider
+        10,
+        SceneParams(
+            queue=QueueParams(n_people=(2, 14), spacing=(0.5, 2.2), lateral=0.4, bend=(0.0, 3.0)),
+            passers_by=(0, 2),
+            min_goal_distance=1.5,
+        ),
+    ),
+    (
+        # groups, the goal behind one of them
+        14,
         SceneParams(
             groups=GroupParams(n_groups=(1, 5), n_people=(2, 7)),
             goal_crosses_group=True,
@@ -538,9 +711,20 @@ _TRAIN_FAMILIES: tuple[tuple[float, SceneParams], ...] = (
         ),
     ),
     (
-        0.20,
+        # groups, the goal right beside one of them (not a queue)
+        8,
         SceneParams(
-            queue=QueueParams(n_people=(1, 10)),
+            groups=GroupParams(n_groups=(1, 5), n_people=(2, 6)),
+            goal_near_group=(0.4, 1.2),
+            passers_by=(0, 2),
+            min_goal_distance=1.5,
+        ),
+    ),
+    (
+        # queues and groups anywhere
+        14,
+        SceneParams(
+            queue=QueueParams(n_people=(1, 10), spacing=(0.5, 2.0)),
             groups=GroupParams(n_groups=(1, 4), n_people=(2, 7)),
             passers_by=(0, 2),
             min_goal_distance=1.5,
@@ -548,27 +732,29 @@ _TRAIN_FAMILIES: tuple[tuple[float, SceneParams], ...] = (
         ),
     ),
     (
-        # a group beside the head of the queue, where the U is closed; goals up to the grid's edge
-        0.15,
+        # a group beside the head (where the U is closed) or the tail of the queue; goals up to
+        # the grid's edge
+        12,
         SceneParams(
-            queue=QueueParams(n_people=(1, 10)),
+            queue=QueueParams(n_people=(1, 10), spacing=(0.5, 2.5), bend=(0.0, 1.5)),
             groups=GroupParams(n_groups=(1, 3), n_people=(2, 5)),
             passers_by=(0, 2),
             min_goal_distance=1.5,
             goal_group_clearance=1.0,
             group_near_goal=3.0,
+            group_near_tail=3.0,
             edge_margin=0.6,
         ),
     ),
-    (0.05, SceneParams(passers_by=(0, 4), min_goal_distance=1.0)),
+    (4, SceneParams(passers_by=(0, 5), min_goal_distance=1.0)),
     (
-        0.05,
+        4,
         SceneParams(
             groups=GroupParams(n_groups=(0, 3), n_people=(2, 7)), goal=False, passers_by=(1, 4)
         ),
     ),
     (
-        0.05,
+        4,
         SceneParams(
             groups=GroupParams(n_groups=(1, 3), n_people=(2, 5)),
             passers_by=(1, 5),

@@ -11,10 +11,10 @@ from costmap.io import (
     read_test_set,
     write_test_set,
 )
-from costmap.scenes import generate_test_set
+from costmap.scenes import TEST_SETS, generate_test_set
 
 
-@pytest.mark.parametrize("name", ["queue", "groups", "mixed"])
+@pytest.mark.parametrize("name", list(TEST_SETS))
 def test_stored_test_sets_match_the_generator(name):
     stored = load_test_set(name, n=12)
     fresh = generate_test_set(name, n=12)

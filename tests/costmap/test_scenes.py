@@ -5,12 +5,14 @@ from costmap.errors import SceneError
 from costmap.geometry import convex_region, inside_convex, polyline_nearest, region_distance
 from costmap.grid import GRID
 from costmap.scenes import (
+    SET_GROUPS,
     TEST_SETS,
     GroupParams,
     LabelConfig,
     QueueParams,
     Scene,
     SceneParams,
+    _reads_as_queue,
     generate_test_set,
     label,
     queue_polyline,
@@ -162,8 +164,96 @@ def test_scene_validation():
         generate_test_set("crowd")
 
 
-def test_test_set_sizes_are_the_papers():
-    assert {k: v[1] for k, v in TEST_SETS.items()} == {"queue": 400, "groups": 300, "mixed": 300}
+def test_test_set_sizes_are_the_papers_then_ours():
+    assert {k: v[1] for k, v in TEST_SETS.items()} == {
+        "queue": 400,
+        "groups": 300,
+        "mixed": 300,
+        **dict.fromkeys(SET_GROUPS["sparse"], 200),
+        "curved": 200,
+        "goal-groups": 200,
+        "queue-groups": 200,
+        "passers-by": 400,
+    }
+    assert SET_GROUPS["all"] == SET_GROUPS["paper"] + SET_GROUPS["all-limits"]
+    assert set(SET_GROUPS["all"]) == set(TEST_SETS)
+
+
+@pytest.mark.parametrize(
+    ("name", "lo", "hi"),
+    [("spacing-1.5-2.0", 1.5, 2.0), ("spacing-2.0-2.5", 2.0, 2.5), ("spacing-2.5-3.0", 2.5, 3.0)],
+)
+def test_sparse_sets_keep_their_spacing_along_the_axis(name, lo, hi):
+    for s in generate_test_set(name, n=20):
+        along, _ = _axis_frame(s)
+        gaps = np.diff(along)
+        # spacing drawn in [lo, hi] along the axis; the fitted axis and ±0.5 m deviation blur it
+        assert np.all(gaps > lo - 0.6) and np.all(gaps < hi + 0.6)
+        assert np.median(gaps) >= lo - 0.1
+        assert len(s.queue) >= 2 and not s.groups
+
+
+def test_curved_queue_people_lie_on_the_arc():
+    # drift b = 2.5 m at 10 m: the arc tangent to +x at the goal with radius (100 + b²) / 2b
+    qp = QueueParams(n_people=(5, 5), spacing=(2.0, 2.0), lateral=0.0, bend=(2.5, 2.5))
+    s = sample_scene(np.random.default_rng(1), SceneParams(queue=qp, min_goal_distance=0.0))
+    radius = (100.0 + 2.5**2) / 5.0
+    rel = s.people[list(s.queue)] - s.goal
+    arc = 2.0 * np.arange(1, 6)  # arc lengths of the five people
+    chord = 2.0 * radius * np.sin(arc / (2.0 * radius))
+    np.testing.assert_allclose(np.linalg.norm(rel, axis=1), chord, atol=1e-9)
+    # the centre of the circle is equidistant (radius) from the goal and every person
+    d = rel[0] / np.linalg.norm(rel[0])
+    heading = np.arctan2(d[1], d[0]) - arc[0] / (2.0 * radius) * np.array([1.0, -1.0])
+    for h in heading:  # the arc turns one way or the other
+        t = np.array([np.cos(h), np.sin(h)])
+        for side in (1.0, -1.0):
+            c = side * radius * np.array([-t[1], t[0]])
+            if np.allclose(np.linalg.norm(rel - c, axis=1), radius, atol=1e-6):
+                return
+    pytest.fail("people do not lie on one circle through the goal")
+
+
+def test_pair_in_line_with_the_goal_reads_as_a_queue():
+    goal = np.zeros(2)
+    assert _reads_as_queue(goal, np.array([[0.5, 0.0], [1.5, 0.0]]))  # one behind the other
+    assert _reads_as_queue(goal, np.array([[0.6, 0.3], [1.5, 0.9]]))  # 34° off the radial
+    assert not _reads_as_queue(goal, np.array([[0.5, -0.6], [0.5, 0.6]]))  # side by side
+    assert not _reads_as_queue(goal, np.array([[1.5, 0.0], [2.5, 0.0]]))  # 1.5 m away
+    assert not _reads_as_queue(goal, np.array([[0.5, 0.0], [1.5, 0.0], [1.0, 1.0]]))  # a trio
+
+
+def test_goal_groups_put_the_goal_beside_a_group_never_a_queue_of_two():
+    for s in generate_test_set("goal-groups", n=40):
+        hulls = [convex_region(s.people[list(g)]) for g in s.groups]
+        d = [region_distance(s.goal[None], h)[0] for h in hulls]
+        assert 0.45 - 1e-9 <= min(d) <= 1.0 + 1e-9
+        assert not s.queue
+        assert not any(_reads_as_queue(s.goal, s.people[list(g)]) for g in s.groups)
+
+
+def test_queue_groups_stand_by_the_head_or_the_tail():
+    ends = []
+    for s in generate_test_set("queue-groups", n=40):
+        hull = convex_region(s.people[list(s.groups[0])])
+        head = region_distance(s.goal[None], hull)[0]
+        tail = region_distance(s.people[s.queue[-1]][None], hull)[0]
+        assert min(head, tail) <= 2.5 + 1e-9
+        ends.append("head" if head <= 2.5 else "tail")
+    assert {"head", "tail"} <= set(ends)
+
+
+def test_passers_by_keep_clear_of_everyone_and_of_the_straight_path():
+    for s in generate_test_set("passers-by", n=60):
+        assert not s.queue and not s.groups and s.goal is not None
+        pts = s.people
+        if len(pts) > 1:
+            gaps = np.linalg.norm(pts[:, None] - pts[None], axis=2) + np.eye(len(pts)) * 99
+            assert gaps.min() >= 3.5
+        if len(pts):
+            assert np.linalg.norm(pts - s.goal, axis=1).min() >= 3.5
+            d, _ = polyline_nearest(pts, np.vstack([np.zeros(2), s.goal]))
+            assert d.min() >= 0.8
 
 
 def test_labels_turn_with_the_scene():
