@@ -21,6 +21,7 @@ from costmap.geometry import (
 from costmap.grid import GRID, GridSpec
 
 __all__ = [
+    "MIXTURES",
     "SET_GROUPS",
     "TEST_SETS",
     "GroupParams",
@@ -180,12 +181,16 @@ class QueueParams:
         lateral: maximal deviation of each person from the queue's axis, to each side [m].
         bend: range of the sideways drift of a curved queue's axis, 10 m along it [m]; the axis
             is then a circular arc (smooth, one way, to either side), ``(0, 0)`` is straight.
+        bend_at_tail: the earlier curved queues (the shipped weights' training): a sideways
+            drift of at most ``bend[1]`` at the tail whatever the queue's length, growing with
+            the square of the distance along the axis.
     """
 
     n_people: tuple[int, int] = (2, 15)
     spacing: tuple[float, float] = (0.5, 1.5)
     lateral: float = 0.5
     bend: tuple[float, float] = (0.0, 0.0)
+    bend_at_tail: bool = False
 
 
 @dataclass(frozen=True)
@@ -371,6 +376,9 @@ def _queue_shape(rng: np.random.Generator, qp: QueueParams) -> np.ndarray:
     lat = rng.uniform(-qp.lateral, qp.lateral, size=n)
     if qp.bend[1] <= 0:
         return np.stack([s, lat], axis=1)
+    if qp.bend_at_tail:
+        lat = lat + rng.uniform(-qp.bend[1], qp.bend[1]) * (s / s[-1]) ** 2
+        return np.stack([s, lat], axis=1)
     b = rng.uniform(*qp.bend) * rng.choice([-1.0, 1.0])
     if abs(b) < 1e-6:
         return np.stack([s, lat], axis=1)
@@ -458,7 +466,11 @@ def _place_group(rng: np.random.Generator, pl: _Placement, n: int) -> bool:
         if not pl.inside(pts):
             continue
         hull = convex_region(pts)
-        if near is not None and region_distance(anchor[None], hull)[0] > near:
+        if (
+            anchor is not None
+            and near is not None
+            and region_distance(anchor[None], hull)[0] > near
+        ):
             continue
         if pl.goal is not None and _reads_as_queue(pl.goal, pts):
             continue
@@ -675,8 +687,95 @@ def generate_test_set(name: str, n: int | None = None, seed: int | None = None) 
     return [sample_scene(rng, params) for _ in range(count if n is None else n)]
 
 
-# Training mixes the test families with wider ranges and distractors (weights in %).
-_TRAIN_FAMILIES: tuple[tuple[float, SceneParams], ...] = (
+# The shipped weights' mixture: the test families with wider ranges and distractors (passers-by
+# 2.5 m clear, curved queues drifting at most 1.2 m at their tail).
+_PAPER: tuple[tuple[float, SceneParams], ...] = (
+    (
+        0.22,
+        SceneParams(
+            queue=QueueParams(n_people=(1, 15)),
+            passers_by=(0, 3),
+            passer_gap=2.5,
+            min_goal_distance=1.5,
+        ),
+    ),
+    (
+        0.10,
+        SceneParams(
+            queue=QueueParams(
+                n_people=(2, 12),
+                spacing=(0.5, 2.2),
+                lateral=0.6,
+                bend=(0.0, 1.2),
+                bend_at_tail=True,
+            ),
+            passers_by=(0, 2),
+            passer_gap=2.5,
+            min_goal_distance=1.5,
+        ),
+    ),
+    (
+        0.18,
+        SceneParams(
+            groups=GroupParams(n_groups=(1, 5), n_people=(2, 7)),
+            goal_crosses_group=True,
+            passers_by=(0, 3),
+            passer_gap=2.5,
+            goal_group_clearance=1.0,
+        ),
+    ),
+    (
+        0.20,
+        SceneParams(
+            queue=QueueParams(n_people=(1, 10)),
+            groups=GroupParams(n_groups=(1, 4), n_people=(2, 7)),
+            passers_by=(0, 2),
+            passer_gap=2.5,
+            min_goal_distance=1.5,
+            goal_group_clearance=1.0,
+        ),
+    ),
+    (
+        # a group beside the head of the queue, where the U is closed; goals up to the grid's edge
+        0.15,
+        SceneParams(
+            queue=QueueParams(n_people=(1, 10)),
+            groups=GroupParams(n_groups=(1, 3), n_people=(2, 5)),
+            passers_by=(0, 2),
+            passer_gap=2.5,
+            min_goal_distance=1.5,
+            goal_group_clearance=1.0,
+            group_near_goal=3.0,
+            edge_margin=0.6,
+        ),
+    ),
+    (0.05, SceneParams(passers_by=(0, 4), passer_gap=2.5, min_goal_distance=1.0)),
+    (
+        0.05,
+        SceneParams(
+            groups=GroupParams(n_groups=(0, 3), n_people=(2, 7)),
+            goal=False,
+            passers_by=(1, 4),
+            passer_gap=2.5,
+        ),
+    ),
+    (
+        0.05,
+        SceneParams(
+            groups=GroupParams(n_groups=(1, 3), n_people=(2, 5)),
+            passers_by=(1, 5),
+            passer_gap=2.5,
+            goal_group_clearance=1.0,
+            min_goal_distance=1.5,
+        ),
+    ),
+)
+
+
+# The mixture for the limits (weights in %): the paper's families with sparse and curved
+# queues, groups by the goal and by a queue's tail added (costmap/MODEL.md: it did not keep the
+# paper's sets).
+_LIMITS: tuple[tuple[float, SceneParams], ...] = (
     (
         # the paper's queues
         16,
@@ -765,8 +864,13 @@ _TRAIN_FAMILIES: tuple[tuple[float, SceneParams], ...] = (
 )
 
 
-def training_scene(rng: np.random.Generator) -> Scene:
-    """One scene from the training mixture (queues, groups, both, distractors, goal only)."""
-    weights = np.array([w for w, _ in _TRAIN_FAMILIES])
+#: Training mixtures by name (``socialnav train --mixture``): ``paper`` made the shipped weights.
+MIXTURES: dict[str, tuple[tuple[float, SceneParams], ...]] = {"paper": _PAPER, "limits": _LIMITS}
+
+
+def training_scene(rng: np.random.Generator, mixture: str = "paper") -> Scene:
+    """One scene from the training mixture ``mixture`` (see ``MIXTURES``)."""
+    families = MIXTURES[mixture]
+    weights = np.array([w for w, _ in families])
     k = int(rng.choice(len(weights), p=weights / weights.sum()))
-    return sample_scene(rng, _TRAIN_FAMILIES[k][1])
+    return sample_scene(rng, families[k][1])

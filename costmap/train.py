@@ -2,11 +2,18 @@
 
 Batch ``i`` is drawn from ``np.random.default_rng([seed, i])`` whichever worker makes it, so a run
 resumed from a checkpoint sees exactly the data the uninterrupted run would have seen.
+
+Started by ``torchrun`` (``WORLD_SIZE`` > 1 in the environment), training is data-parallel under
+``torch.distributed`` (gloo on the CPU, nccl on GPUs): at step ``i`` process ``r`` of ``W`` trains
+on global batch ``i·W + r``, so every process sees its own data and the whole run is reproducible
+from the seed; the gradients are averaged; process 0 alone writes checkpoints and weights, shows
+the progress bar and evaluates.
 """
 
 from __future__ import annotations
 
 import math
+import os
 import time
 from collections.abc import Callable, Iterator
 from dataclasses import asdict, dataclass
@@ -14,7 +21,9 @@ from pathlib import Path
 
 import numpy as np
 import torch
+from torch import distributed as dist
 from torch.nn import functional as F
+from torch.nn.parallel import DistributedDataParallel
 from torch.utils.data import DataLoader, IterableDataset, get_worker_info
 
 from costmap.grid import GRID, INPUT_CHANNELS, GridSpec, rasterize
@@ -31,13 +40,15 @@ class TrainConfig:
 
     Attributes:
         arch: network name (see ``costmap.nets.ARCHS``).
-        samples: fresh samples per epoch.
+        samples: fresh samples per epoch and process (``samples // batch_size`` steps an epoch;
+            W processes see W times as many samples in the same steps).
         epochs: number of epochs.
-        batch_size: samples per step.
+        batch_size: samples per step and process (the optimiser's batch is W times larger).
         lr: peak Adam learning rate (linear warm-up, then cosine decay to 2 % of it).
         warmup: warm-up steps.
         seed: seeds the weights' initialisation and every batch.
-        workers: data-generating processes (0 generates in the training process).
+        workers: data-generating processes (0 generates in the training process), per training
+            process.
         views: dihedral views (rotations by 90° and mirror images, exact on the grid) drawn from
             each generated scene; more views cost less generation but repeat scenes.
         checkpoint_every: steps between checkpoints.
@@ -48,6 +59,13 @@ class TrainConfig:
         mouth_weight: extra loss weight on the free cells of a queue's entrance (within
             ``mouth_radius`` of the walls' open end), where a false cap makes the goal unreachable.
         mouth_radius: size of that region [m].
+        mixture: the training scenes (``costmap.scenes.MIXTURES``): ``paper`` (the shipped
+            weights) or ``limits`` (sparse and curved queues, groups by the goal added).
+        minutes: wall-clock training budget [min], or None. When set, the cosine decay runs on
+            the fraction of the budget elapsed (warm-up included) instead of the steps, and
+            training ends with the first step that finds it spent; ``samples`` and ``epochs``
+            only bound the steps. Evaluation after an epoch does not count; checkpoints do. A
+            run cut by the budget depends on the machine's speed: not reproducible step for step.
     """
 
     arch: str = "sunet"
@@ -64,6 +82,13 @@ class TrainConfig:
     goal_weight: float = 2.0
     mouth_weight: float = 4.0
     mouth_radius: float = 1.2
+    mixture: str = "paper"
+    minutes: float | None = None
+
+    def __post_init__(self) -> None:
+        if self.minutes is not None and not self.minutes > 0:
+            msg = f"minutes must be positive (a training budget), got {self.minutes}"
+            raise ValueError(msg)
 
     @property
     def steps_per_epoch(self) -> int:
@@ -97,14 +122,21 @@ def mouth_mask(scene: Scene, radius: float, spec: GridSpec = GRID) -> np.ndarray
 
 
 def make_batch(
-    seed: int, index: int, size: int, views: int, mouth_radius: float = 1.2
+    seed: int,
+    index: int,
+    size: int,
+    views: int,
+    mouth_radius: float = 1.2,
+    mixture: str = "paper",
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Inputs (size, C, n, n), labels (size, 1, n, n) and queue-entrance masks (size, 1, n, n)
     of batch ``index``; the masks are 1 on free cells of a queue's entrance."""
     rng = np.random.default_rng([seed, index])
-    xs, ys, ms = [], [], []
+    xs: list[np.ndarray] = []
+    ys: list[np.ndarray] = []
+    ms: list[np.ndarray] = []
     while len(xs) < size:
-        scene = training_scene(rng)
+        scene = training_scene(rng, mixture)
         x = rasterize(scene.people, scene.goal)
         y = label(scene)[None]
         m = (mouth_mask(scene, mouth_radius) & (y[0] < 0.5))[None]
@@ -121,10 +153,13 @@ def make_batch(
 
 
 class _Batches(IterableDataset):
-    """Batches ``start, start+1, …, stop-1``; worker w of W makes those with index ≡ w (mod W)."""
+    """Steps ``start … stop-1`` of process ``rank`` of ``world``: step i trains on global batch
+    ``i·world + rank``; data-loader worker w of W makes the steps ≡ w (mod W)."""
 
-    def __init__(self, cfg: TrainConfig, start: int, stop: int) -> None:
-        self.cfg, self.start, self.stop = cfg, start, stop
+    def __init__(
+        self, cfg: TrainConfig, start: int, stop: int, rank: int = 0, world: int = 1
+    ) -> None:
+        self.cfg, self.start, self.stop, self.rank, self.world = cfg, start, stop, rank, world
 
     def __iter__(self) -> Iterator[tuple[torch.Tensor, ...]]:
         info = get_worker_info()
@@ -132,23 +167,69 @@ class _Batches(IterableDataset):
         torch.set_num_threads(1)
         for i in range(self.start + w, self.stop, n):
             batch = make_batch(
-                self.cfg.seed, i, self.cfg.batch_size, self.cfg.views, self.cfg.mouth_radius
+                self.cfg.seed,
+                i * self.world + self.rank,
+                self.cfg.batch_size,
+                self.cfg.views,
+                self.cfg.mouth_radius,
+                self.cfg.mixture,
             )
             yield tuple(torch.from_numpy(a) for a in batch)
 
 
-def _lr_factor(cfg: TrainConfig) -> Callable[[int], float]:
-    def f(step: int) -> float:
-        if step < cfg.warmup:
-            return (step + 1) / cfg.warmup
-        t = (step - cfg.warmup) / max(1, cfg.total_steps - cfg.warmup)
-        return 0.02 + 0.98 * 0.5 * (1.0 + math.cos(math.pi * min(1.0, t)))
+def _lr_factor(cfg: TrainConfig, step: int, elapsed_s: float) -> float:
+    """Learning rate of step ``step`` (0-based) relative to ``cfg.lr``.
 
-    return f
+    Linear warm-up over ``cfg.warmup`` steps, then cosine decay to 2 % over the remaining steps,
+    or, with a budget (``cfg.minutes``), over the fraction of it elapsed after ``elapsed_s`` [s].
+    """
+    if step < cfg.warmup:
+        return (step + 1) / cfg.warmup
+    if cfg.minutes is None:
+        t = (step - cfg.warmup) / max(1, cfg.total_steps - cfg.warmup)
+    else:
+        t = elapsed_s / (60.0 * cfg.minutes)
+    return 0.02 + 0.98 * 0.5 * (1.0 + math.cos(math.pi * min(1.0, t)))
 
 
 def _checkpoint_path(out: Path) -> Path:
     return out.with_name(out.name + ".ckpt")
+
+
+def _rank_world() -> tuple[int, int, int]:
+    """(rank, world size, local rank): the process group's if one exists, else torchrun's
+    environment (``RANK``, ``WORLD_SIZE``, ``LOCAL_RANK``), else a single process."""
+    local = int(os.environ.get("LOCAL_RANK", "0"))
+    if dist.is_available() and dist.is_initialized():
+        return dist.get_rank(), dist.get_world_size(), local
+    return int(os.environ.get("RANK", "0")), int(os.environ.get("WORLD_SIZE", "1")), local
+
+
+def _device(device: str | torch.device | None, local_rank: int) -> torch.device:
+    """The training device: ``device``, or CUDA when available, else the CPU; a CUDA device
+    without an index becomes ``cuda:LOCAL_RANK`` (one GPU per process)."""
+    if device is None:
+        device = "cuda" if torch.cuda.is_available() else "cpu"
+    dev = torch.device(device)
+    if dev.type == "cuda":
+        if not torch.cuda.is_available():
+            msg = f"device {device!r}: no CUDA device is available; train on 'cpu' (--device cpu)"
+            raise ValueError(msg)
+        if dev.index is None:
+            dev = torch.device("cuda", local_rank)
+        torch.cuda.set_device(dev)
+    return dev
+
+
+class _OnDevice(torch.nn.Module):
+    """``net`` on another device, taking and returning CPU tensors (for ``evaluate``)."""
+
+    def __init__(self, net: torch.nn.Module, device: torch.device) -> None:
+        super().__init__()
+        self.net, self.device = net, device
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return self.net(x.to(self.device)).cpu()
 
 
 def train(
@@ -160,45 +241,117 @@ def train(
     evaluate: Callable[[torch.nn.Module], dict[str, float]] | None = None,
     progress: bool = True,
     stop_after: int | None = None,
+    device: str | torch.device | None = None,
+    clock: Callable[[], float] = time.perf_counter,
 ) -> dict[str, float]:
     """Train ``cfg.arch`` and write its weights to ``out`` (safetensors).
 
-    A checkpoint ``out.ckpt`` (model, optimiser, schedule, step; loadable with
-    ``weights_only=True``) is written every ``cfg.checkpoint_every`` steps and at each epoch's end.
+    A checkpoint ``out.ckpt`` (model, optimiser, step, elapsed time, configuration and number of
+    processes; loadable with ``weights_only=True``) is written every ``cfg.checkpoint_every``
+    steps, at each epoch's end and at the end.
+
+    Data-parallel when started by ``torchrun`` with several processes (or inside a process group
+    the caller made, which is then left to it): the group is made from the environment with the
+    nccl backend on CUDA and gloo on the CPU, and destroyed at the end. Every process loads the
+    checkpoint on ``resume`` (on several machines it must be on each, e.g. a shared file system);
+    only process 0 writes files and calls ``evaluate`` while the others wait. The logged loss is
+    the mean over the processes; with a budget, process 0's clock decides the learning rate and
+    the last step for all.
 
     Args:
-        cfg: parameters.
+        cfg: parameters (``batch_size`` and ``samples`` are per process).
         out: weights file to write.
-        resume: continue from ``out.ckpt`` (its configuration must equal ``cfg``).
+        resume: continue from ``out.ckpt`` (its configuration must equal ``cfg`` and it must have
+            been written by as many processes: the data of a step depends on their number).
         command: the command line, recorded in the weights' metadata.
-        evaluate: called with the network after each epoch; its metrics are logged and stored.
+        evaluate: called with the network (taking and returning CPU tensors) after each epoch;
+            its metrics are logged and stored. Its time does not count against ``cfg.minutes``.
         progress: show a progress bar.
         stop_after: end after this step with a checkpoint and no weights (as if interrupted).
+        device: ``"cpu"``, ``"cuda"`` (``cuda:LOCAL_RANK`` for each process) or a device; None
+            takes CUDA when available, else the CPU.
+        clock: seconds, monotonic (``time.perf_counter``; tests pass a fake one).
 
     Returns:
-        The final metrics (loss and whatever ``evaluate`` returned).
+        The final metrics: loss, step, train_s and whatever ``evaluate`` returned (on process 0;
+        the others return the first three).
+
+    Raises:
+        FileNotFoundError: ``resume`` without a checkpoint.
+        ValueError: a checkpoint of another configuration or number of processes, or no CUDA.
     """
+    rank, world, local_rank = _rank_world()
+    dev = _device(device, local_rank)
+    owned = world > 1 and not dist.is_initialized()
+    if owned:
+        if dev.type == "cuda":
+            dist.init_process_group("nccl", device_id=dev)
+        else:
+            dist.init_process_group("gloo")
+    try:
+        return _train(
+            cfg,
+            Path(out),
+            rank=rank,
+            world=world,
+            dev=dev,
+            resume=resume,
+            command=command,
+            evaluate=evaluate,
+            progress=progress,
+            stop_after=stop_after,
+            clock=clock,
+        )
+    finally:
+        if owned:
+            dist.destroy_process_group()
+
+
+def _train(
+    cfg: TrainConfig,
+    out: Path,
+    *,
+    rank: int,
+    world: int,
+    dev: torch.device,
+    resume: bool,
+    command: str,
+    evaluate: Callable[[torch.nn.Module], dict[str, float]] | None,
+    progress: bool,
+    stop_after: int | None,
+    clock: Callable[[], float],
+) -> dict[str, float]:
     from tqdm import tqdm
 
-    out = Path(out)
     ckpt_path = _checkpoint_path(out)
     torch.manual_seed(cfg.seed)
-    net = build(cfg.arch)
+    net = build(cfg.arch).to(dev)
+    model = net
+    if world > 1:
+        model = DistributedDataParallel(net, device_ids=[dev.index] if dev.type == "cuda" else None)
     opt = torch.optim.Adam(net.parameters(), lr=cfg.lr)
-    sched = torch.optim.lr_scheduler.LambdaLR(opt, _lr_factor(cfg))
     step = 0
     elapsed = 0.0
     if resume:
         if not ckpt_path.is_file():
             msg = f"cannot resume: no checkpoint {ckpt_path}"
             raise FileNotFoundError(msg)
-        state = torch.load(ckpt_path, weights_only=True)
-        if state["config"] != asdict(cfg):
-            msg = f"cannot resume: {ckpt_path} was made with {state['config']}, not {asdict(cfg)}"
+        state = torch.load(ckpt_path, map_location="cpu", weights_only=True)
+        # fields added to TrainConfig later are missing from older checkpoints: their defaults
+        saved = {**asdict(TrainConfig()), **state["config"]}
+        if saved != asdict(cfg):
+            msg = f"cannot resume: {ckpt_path} was made with {saved}, not {asdict(cfg)}"
+            raise ValueError(msg)
+        saved_world = int(state.get("world_size", 1))
+        if saved_world != world:
+            msg = (
+                f"cannot resume: {ckpt_path} was written by a run of {saved_world} process(es), "
+                f"this one has {world}; resume with {saved_world} (the data of each step "
+                "depends on the number of processes)"
+            )
             raise ValueError(msg)
         net.load_state_dict(state["model"])
         opt.load_state_dict(state["opt"])
-        sched.load_state_dict(state["sched"])
         step, elapsed = int(state["step"]), float(state["elapsed_s"])
 
     def save_checkpoint() -> None:
@@ -208,81 +361,110 @@ def train(
             {
                 "model": net.state_dict(),
                 "opt": opt.state_dict(),
-                "sched": sched.state_dict(),
                 "step": step,
                 "elapsed_s": elapsed,
                 "config": asdict(cfg),
+                "world_size": world,
             },
             tmp,
         )
         tmp.replace(ckpt_path)
 
+    budget = None if cfg.minutes is None else 60.0 * cfg.minutes
+    spent = budget is not None and elapsed >= budget
     metrics: dict[str, float] = {}
     loader = DataLoader(
-        _Batches(cfg, step, cfg.total_steps),
+        _Batches(cfg, step, step if spent else cfg.total_steps, rank, world),
         batch_size=None,
         num_workers=cfg.workers,
         prefetch_factor=4 if cfg.workers else None,
         persistent_workers=False,
+        pin_memory=dev.type == "cuda",
     )
     bar = tqdm(
         total=cfg.total_steps,
         initial=step,
         unit="step",
-        disable=not progress,
-        desc=f"train {cfg.arch} ({count_parameters(net):,} params)",
+        disable=not progress or rank != 0,
+        desc=f"train {cfg.arch} ({count_parameters(net):,} params"
+        + (f", {world} processes)" if world > 1 else ")"),
     )
+    eval_net = net if dev.type == "cpu" else _OnDevice(net, dev)
     net.train()
     ema = None
-    t0 = time.perf_counter()
+    start = elapsed
+    t0 = clock()
+    paused = 0.0  # evaluation time, not counted against the budget nor in train_s
     goal_blur = INPUT_CHANNELS - 1  # the wider Gaussian rendering of the goal
-    for x, y, mouth in loader:
+    for batch in loader:
+        x, y, mouth = (a.to(dev, non_blocking=True) for a in batch)
         weight = (
             1.0
             + (cfg.pos_weight - 1.0) * y
             + cfg.goal_weight * (x[:, goal_blur : goal_blur + 1] > 0.1)
             + cfg.mouth_weight * mouth
         )
-        loss = F.binary_cross_entropy_with_logits(net(x), y, weight=weight)
+        loss = F.binary_cross_entropy_with_logits(model(x), y, weight=weight)
         opt.zero_grad(set_to_none=True)
         loss.backward()
+        elapsed = start + clock() - t0 - paused
+        value = loss.item()
+        if world > 1:
+            # one small collective: the mean loss, and process 0's clock for everyone
+            shared = torch.tensor(
+                [value, elapsed if rank == 0 else 0.0], dtype=torch.float64, device=dev
+            )
+            dist.all_reduce(shared)
+            value, elapsed = shared[0].item() / world, shared[1].item()
+        lr = cfg.lr * _lr_factor(cfg, step, elapsed)
+        for group in opt.param_groups:
+            group["lr"] = lr
         opt.step()
-        sched.step()
         step += 1
-        ema = loss.item() if ema is None else 0.98 * ema + 0.02 * loss.item()
+        ema = value if ema is None else 0.98 * ema + 0.02 * value
         bar.update(1)
-        bar.set_postfix(loss=f"{ema:.4f}", lr=f"{sched.get_last_lr()[0]:.1e}")
+        bar.set_postfix(loss=f"{ema:.4f}", lr=f"{lr:.1e}")
         epoch_end = step % cfg.steps_per_epoch == 0
         stopping = stop_after is not None and step >= stop_after
-        if step % cfg.checkpoint_every == 0 or epoch_end or step == cfg.total_steps or stopping:
-            elapsed += time.perf_counter() - t0
-            t0 = time.perf_counter()
+        spent = budget is not None and elapsed >= budget
+        last = step == cfg.total_steps or spent
+        if step % cfg.checkpoint_every == 0 or epoch_end or last or stopping:
             metrics = {"loss": float(ema), "step": float(step), "train_s": elapsed}
-            if epoch_end and evaluate is not None:
-                net.eval()
-                metrics.update(evaluate(net))
-                net.train()
-                bar.write(
-                    f"epoch {step // cfg.steps_per_epoch}: "
-                    + ", ".join(f"{k} {v:.4g}" for k, v in metrics.items())
-                )
-                t0 = time.perf_counter()
-            save_checkpoint()
+            if rank == 0:
+                if epoch_end and evaluate is not None:
+                    t_eval = clock()
+                    net.eval()
+                    metrics.update(evaluate(eval_net))
+                    net.train()
+                    bar.write(
+                        f"epoch {step // cfg.steps_per_epoch}: "
+                        + ", ".join(f"{k} {v:.4g}" for k, v in metrics.items())
+                    )
+                    paused += clock() - t_eval
+                save_checkpoint()
+            if world > 1:
+                dist.barrier()
         if stopping:
             bar.close()
             return metrics
+        if spent:
+            break
     bar.close()
-    elapsed += time.perf_counter() - t0
-    metrics["train_s"] = elapsed
-    net.eval()
-    save_weights(
-        net,
-        cfg.arch,
-        out,
-        {
-            "config": str(asdict(cfg)),
-            "command": command,
-            "metrics": str({k: round(v, 5) for k, v in metrics.items()}),
-        },
-    )
+    metrics.update(step=float(step), train_s=elapsed)
+    if rank == 0:
+        net.eval()
+        save_weights(
+            net,
+            cfg.arch,
+            out,
+            {
+                "config": str(asdict(cfg)),
+                "command": command,
+                "steps": str(step),
+                "world_size": str(world),
+                "metrics": str({k: round(v, 5) for k, v in metrics.items()}),
+            },
+        )
+    if world > 1:
+        dist.barrier()
     return metrics

@@ -1,12 +1,19 @@
+import os
+import socket
+import subprocess
+import sys
+from pathlib import Path
+
 import numpy as np
 import pytest
 import torch
 from safetensors.torch import load_file
 
+import costmap.train
 from costmap.grid import GRID
 from costmap.model import load_model
 from costmap.scenes import Scene
-from costmap.train import TrainConfig, _dihedral, make_batch, mouth_mask, train
+from costmap.train import TrainConfig, _dihedral, _lr_factor, make_batch, mouth_mask, train
 
 TINY = TrainConfig(samples=8 * 4, epochs=1, batch_size=8, workers=0, checkpoint_every=2, warmup=1)
 
@@ -52,6 +59,12 @@ def test_resume_refuses_other_config(tmp_path):
         train(TrainConfig(**{**TINY.__dict__, "lr": 1e-4}), out, progress=False, resume=True)
     with pytest.raises(FileNotFoundError, match="no checkpoint"):
         train(TINY, tmp_path / "other.safetensors", progress=False, resume=True)
+    # a checkpoint from before budgets and processes were recorded resumes as a 1-process run
+    ckpt = tmp_path / "w.safetensors.ckpt"
+    state = torch.load(ckpt, weights_only=True)
+    del state["world_size"], state["config"]["minutes"]
+    torch.save(state, ckpt)
+    assert train(TINY, out, progress=False, resume=True)["step"] == TINY.total_steps
 
 
 def test_mouth_mask_surrounds_the_open_end_of_the_queue():
@@ -62,3 +75,163 @@ def test_mouth_mask_surrounds_the_open_end_of_the_queue():
     assert np.all(np.linalg.norm(pts - [2.8, 0.0], axis=1) <= 0.5)
     assert m.sum() == pytest.approx(np.pi * 0.5**2 / 0.2**2, rel=0.25)
     assert not mouth_mask(Scene(people=np.array([[1.0, 0.0]]), goal=np.zeros(2)), 0.5).any()
+
+
+def test_learning_rate_follows_the_steps_or_the_time_budget():
+    cfg = TrainConfig(samples=1000, batch_size=10, epochs=1, warmup=10)  # 100 steps
+    assert _lr_factor(cfg, 0, 0.0) == pytest.approx(0.1)
+    assert _lr_factor(cfg, 9, 0.0) == pytest.approx(1.0)
+    assert _lr_factor(cfg, 55, 1e6) == pytest.approx(0.51)  # half-way through the cosine
+    assert _lr_factor(cfg, 100, 0.0) == pytest.approx(0.02)
+    timed = TrainConfig(**{**cfg.__dict__, "minutes": 2.0})
+    assert _lr_factor(timed, 9, 1e6) == pytest.approx(1.0)  # the warm-up is still in steps
+    assert _lr_factor(timed, 10, 60.0) == pytest.approx(0.51)  # half the budget
+    assert _lr_factor(timed, 10, 120.0) == _lr_factor(timed, 99, 1e6) == pytest.approx(0.02)
+    with pytest.raises(ValueError, match="minutes must be positive"):
+        TrainConfig(minutes=0.0)
+
+
+def test_time_budget_stops_training_and_excludes_evaluation(tmp_path, monkeypatch):
+    # a fake clock that advances 1 s per batch made and 100 s per evaluation
+    now = [0.0]
+
+    def timed_batch(*args, **kwargs):
+        now[0] += 1.0
+        return make_batch(*args, **kwargs)
+
+    def evaluate(net):
+        now[0] += 100.0
+        return {"evals": 1.0}
+
+    monkeypatch.setattr(costmap.train, "make_batch", timed_batch)
+    torch.set_num_threads(1)
+    cfg = TrainConfig(**{**TINY.__dict__, "samples": 16, "epochs": 3, "minutes": 3.5 / 60})
+    out = tmp_path / "w.safetensors"
+    metrics = train(cfg, out, progress=False, evaluate=evaluate, clock=lambda: now[0])
+    torch.set_num_threads(2)
+    # steps end at 1, 2 (epoch end: evaluation), 3, 4 s: the budget is spent at step 4 of 6
+    assert metrics == {"loss": metrics["loss"], "step": 4.0, "train_s": 4.0, "evals": 1.0}
+    assert now[0] == 204.0  # evaluated after steps 2 and 4
+    model = load_model(out)
+    assert model.meta["steps"] == "4" and model.meta["world_size"] == "1"
+    assert torch.load(out.with_name(out.name + ".ckpt"), weights_only=True)["step"] == 4
+
+
+# 2 processes of data-parallel training (gloo over loopback), each doing these runs in turn
+_RUNS = ("full", "again", "part", "resumed", "cli-budget")
+
+
+def _rank_main(spec_file: str) -> None:
+    """One process of test_two_processes: runs ``_RUNS``, saving per run the weights this
+    process holds and the batch indices it trained on."""
+    import functools
+    import json
+    import os
+
+    import costmap.train as T
+    from socialnav.cli import main
+
+    spec = json.loads(Path(spec_file).read_text())
+    rank = int(os.environ["RANK"])
+    seen, nets = [], []
+    make, build, run_train = T.make_batch, T.build, T.train
+
+    def recording_make_batch(seed, index, *args):
+        seen.append(index)
+        return make(seed, index, *args)
+
+    def recording_build(arch):
+        nets.append(build(arch))
+        return nets[-1]
+
+    T.make_batch, T.build = recording_make_batch, recording_build
+    torch.set_num_threads(1)
+    tiny = TrainConfig(**spec["tiny"])
+    d = Path(spec["dir"])
+    for name, port in zip(_RUNS, spec["ports"]):
+        os.environ["MASTER_PORT"] = str(port)
+        seen.clear()
+        out = d / f"{'part' if name in ('part', 'resumed') else name}.safetensors"
+        if name == "cli-budget":
+            if rank != 0:  # a clock that never moves: process 0's decides when to stop
+                T.train = functools.partial(run_train, clock=lambda: 0.0)
+            argv = ["train", "--out", str(out), "--samples", "32", "--batch-size", "8"]
+            argv += ["--epochs", "1", "--workers", "0", "--threads", "1", "--device", "cpu"]
+            assert main([*argv, "--minutes", "1e-9"]) == 0
+        else:
+            kw = {"stop_after": 2} if name == "part" else {"resume": name == "resumed"}
+            T.train(tiny, out, progress=False, device="cpu", **kw)
+        torch.save({"state": nets[-1].state_dict(), "seen": seen}, d / f"{name}.{rank}.pt")
+
+
+def _free_ports(n: int) -> list[int]:
+    socks = [socket.socket() for _ in range(n)]
+    for s in socks:
+        s.bind(("127.0.0.1", 0))
+    ports = [s.getsockname()[1] for s in socks]
+    for s in socks:
+        s.close()
+    return ports
+
+
+def test_two_processes_train_identically_reproducibly_and_resume(tmp_path):
+    import json
+
+    spec = {"tiny": TINY.__dict__, "dir": str(tmp_path), "ports": _free_ports(len(_RUNS))}
+    spec_file = tmp_path / "spec.json"
+    spec_file.write_text(json.dumps(spec))
+    procs = []
+    for rank in range(2):
+        env = {
+            **os.environ,
+            "RANK": str(rank),
+            "LOCAL_RANK": str(rank),
+            "WORLD_SIZE": "2",
+            "MASTER_ADDR": "127.0.0.1",
+            "GLOO_SOCKET_IFNAME": "lo",
+            "OMP_NUM_THREADS": "1",
+        }
+        code = f"from tests.costmap.test_train import _rank_main; _rank_main({str(spec_file)!r})"
+        procs.append(
+            subprocess.Popen(
+                [sys.executable, "-c", code],
+                env=env,
+                cwd=Path(__file__).resolve().parents[2],
+                stdout=subprocess.PIPE,
+                stderr=subprocess.STDOUT,
+            )
+        )
+    try:
+        logs = [p.communicate(timeout=600)[0].decode() for p in procs]
+    finally:
+        for p in procs:
+            p.kill()
+    for p, log in zip(procs, logs):
+        assert p.returncode == 0, log
+    got = {
+        (name, rank): torch.load(tmp_path / f"{name}.{rank}.pt", weights_only=True)
+        for name in _RUNS
+        for rank in range(2)
+    }
+
+    def same(a, b):
+        return a.keys() == b.keys() and all(torch.equal(a[k], b[k]) for k in a)
+
+    for name in _RUNS:  # the processes end with identical weights
+        assert same(got[name, 0]["state"], got[name, 1]["state"]), name
+    # process r trains on global batches i·2 + r: its own data, decided by the seed
+    assert got["full", 0]["seen"] == [0, 2, 4, 6] and got["full", 1]["seen"] == [1, 3, 5, 7]
+    assert same(
+        load_file(str(tmp_path / "full.safetensors")), got["full", 0]["state"]
+    )  # process 0's file
+    assert same(got["again", 0]["state"], got["full", 0]["state"])  # reproducible
+    # interrupted after 2 steps and resumed: the same data and weights as uninterrupted
+    assert got["resumed", 0]["seen"] == [4, 6] and got["resumed", 1]["seen"] == [5, 7]
+    assert same(got["resumed", 0]["state"], got["full", 0]["state"])
+    assert torch.load(tmp_path / "part.safetensors.ckpt", weights_only=True)["world_size"] == 2
+    # the budget ran out at step 1 on process 0's clock, and process 1 stopped there too
+    assert got["cli-budget", 0]["seen"] == [0] and got["cli-budget", 1]["seen"] == [1]
+    budget = load_model(tmp_path / "cli-budget.safetensors")
+    assert budget.meta["steps"] == "1" and budget.meta["world_size"] == "2"
+    with pytest.raises(ValueError, match=r"written by a run of 2 process\(es\), this one has 1"):
+        train(TINY, tmp_path / "part.safetensors", progress=False, resume=True)
