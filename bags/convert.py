@@ -12,6 +12,7 @@ from typing import Any
 
 import cv2
 import numpy as np
+import numpy.typing as npt
 
 from bags.errors import DecodeError
 from calib.camera import CameraModel
@@ -46,7 +47,7 @@ def stamp_ns(header: Any) -> int:
     return int(_field(t, "sec", "secs")) * 1_000_000_000 + int(_field(t, "nanosec", "nsecs"))
 
 
-def _raw(msg: Any, dtype: np.dtype, channels: int) -> np.ndarray:
+def _raw(msg: Any, dtype: npt.DTypeLike, channels: int) -> np.ndarray:
     """Pixels of an Image as (H, W, channels), honouring ``step`` padding and endianness."""
     h, w, step = int(msg.height), int(msg.width), int(msg.step)
     item = np.dtype(dtype).itemsize

@@ -19,6 +19,7 @@ a given message sequence identically.
 
 from __future__ import annotations
 
+import math
 from collections import Counter, deque
 from dataclasses import dataclass, replace
 from typing import Any
@@ -65,7 +66,14 @@ class SyncConfig:
 
     Attributes:
         pair_tolerance_ns: largest stamp difference of an RGB–depth pair (default half a frame
-            at 30 Hz); raise it for sensors whose images are not hardware-synchronised.
+            at 30 Hz); raise it for sensors whose images are not hardware-synchronised. It is
+            not derived from a recording's frame rate: the same value pairs live and replayed
+            streams alike (a live stream has no rate to measure before its first frame), and
+            half a frame period is just where a late depth image starts pairing with the
+            *next* colour image instead of its own (depth 60 ms late at 10 Hz is 40 ms before
+            the next colour image: a 50 ms tolerance pairs every image with its neighbour's
+            depth). When no image pairs, ``FrameAssembler.pairing_problem`` says by how much
+            the stamps miss and which flag to raise.
         scan_tolerance_ns: largest stamp difference between a frame and its scan.
         max_pending: images (and depth images) buffered before the oldest is handed out
             undecided (recordings) or given up (live).
@@ -143,6 +151,9 @@ class FrameAssembler:
         self.newest_depth = _NEVER
         self.newest_scan = _NEVER
         self.last = -1  # stamp of the last frame handed out
+        self.paired = 0  # colour images that found their depth image
+        # smallest and largest gap [ns] from an unpaired colour image to its nearest depth image
+        self.misses: list[int] = []
 
     def add(self, role: str, msg: Any, arrived: float = 0.0) -> None:
         """Absorb one message; a malformed one is counted in ``skipped``."""
@@ -219,6 +230,21 @@ class FrameAssembler:
                 return False
         return self._placeable(p)
 
+    def pairing_problem(self) -> str | None:
+        """One line for the user when no colour image found a depth image within the pairing
+        tolerance: the smallest gap, the tolerance and the flag that changes it (with the
+        value that pairs every image); None when some paired, or no depth image came."""
+        if self.paired or not self.misses:
+            return None
+        lo, hi = self.misses
+        need = math.ceil(hi / 100_000) / 10  # [ms], rounded up to 0.1 ms
+        return (
+            "no colour image paired with a depth image: the smallest colour-depth stamp gap "
+            f"was {lo / 1e6:.1f} ms, over the pairing tolerance of "
+            f"{self.sync.pair_tolerance_ns / 1e6:.1f} ms; raise it with --pair-tolerance-ms MS "
+            f"({need:g} pairs every colour image)"
+        )
+
     def pair(self, p: Pending) -> SensorFrame | None:
         """The frame of colour image ``p``; None, with the reason counted, when it has none."""
         s, tol = p.stamp, self.sync.pair_tolerance_ns
@@ -228,7 +254,12 @@ class FrameAssembler:
         near = min(self.depth, key=lambda d: abs(d[0] - s), default=None)
         if near is None or abs(near[0] - s) > tol:
             self.skipped["no depth image within the pairing tolerance"] += 1
+            if near is not None:
+                gap = abs(near[0] - s)
+                lo, hi = self.misses or (gap, gap)
+                self.misses = [min(lo, gap), max(hi, gap)]
             return None
+        self.paired += 1
         if self.camera is None:
             self.skipped["no camera_info before the image"] += 1
             return None

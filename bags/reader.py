@@ -6,15 +6,22 @@
 
 Messages stream in the order they were recorded; only a few are buffered (bounded memory).
 Malformed messages are skipped and counted in ``Recording.skipped`` with their reason.
+
+A recording cut short or damaged (no ``metadata.yaml``, an mcap without its summary, a ROS 1 bag
+never indexed or cut mid-chunk, a chunk that does not decompress) is read up to the damage
+(``bags.recover``): ``Recording.recovery`` says how much, and one ``RecoveredWarning`` tells the
+user. A chunk found damaged only while streaming (the index was intact) is skipped the same way,
+and the stream goes on after it.
 """
 
 from __future__ import annotations
 
+import warnings
 from collections import Counter
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, fields
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from bags.convert import scan_to_record
 from bags.errors import BagError, DecodeError
@@ -30,6 +37,9 @@ from bags.frames import (
 from calib.camera import CameraModel
 from calib.records import Scan
 from calib.tf import TfBuffer
+
+if TYPE_CHECKING:
+    from bags.recover import Recovery
 
 __all__ = [
     "PROFILES",
@@ -236,6 +246,15 @@ class Recording:
         tf_target: hand a frame out once TF places its camera (and ``robot_frame``) in this
             frame at its stamp (None: the camera pose comes from a calibration).
         robot_frame: the robot's base frame.
+
+    Attributes:
+        recovery: None for an intact recording; for one read up to its damage (or without its
+            metadata), how much was read and why (``bags.recover.Recovery``), set on opening or,
+            for a chunk found damaged while streaming, then.
+        pairing_note: after ``frames()``, when no colour image found a depth image within the
+            pairing tolerance: one line with the smallest gap, the tolerance and the flag
+            (``FrameAssembler.pairing_problem``); None otherwise.
+        skipped: reasons frames or messages were not used, counted.
     """
 
     def __init__(
@@ -262,7 +281,32 @@ class Recording:
         self.tf = TfBuffer(cache_ns=tf_cache_ns)
         self.skipped: Counter[str] = Counter()
         self.topics = TopicMap()
+        self.recovery: Recovery | None = None
+        self.pairing_note: str | None = None
         self._reader: Any = None
+        self._ros1 = all(p.is_file() for p in self.paths)
+        self._scanned = False  # the reader is on indexes rebuilt by reading every file through
+
+    @property
+    def name(self) -> str:
+        """What messages about the recording call it (its first part's name)."""
+        more = len(self.paths) - 1
+        return self.paths[0].name + (f" (+{more} parts)" if more else "")
+
+    @property
+    def duration_s(self) -> float | None:
+        """Seconds from its first message to its last (what was recovered, when damaged), while
+        open; None when the reader cannot tell."""
+        if self.recovery is not None:
+            return float(self.recovery.seconds)
+        try:
+            return float(self._reader.duration) / 1e9
+        except Exception:  # rosbags' readers differ in what they know
+            return None
+
+    @property
+    def _where(self) -> str:
+        return ", ".join(map(str, self.paths))
 
     def __enter__(self) -> Recording:
         from rosbags.highlevel import AnyReader
@@ -271,13 +315,13 @@ class Recording:
             if not p.exists():
                 msg = f"recording not found: {p}"
                 raise BagError(msg)
-        ros1 = all(p.is_file() for p in self.paths)
+        self._store = typestore_for(self._ros1)
         try:
-            self._reader = AnyReader(self.paths, default_typestore=typestore_for(ros1))
+            self._reader = AnyReader(self.paths, default_typestore=self._store)
             self._reader.open()
         except Exception as err:  # rosbags raises several unrelated types for unreadable input
-            msg = f"cannot read {', '.join(map(str, self.paths))}: {err}"
-            raise BagError(msg) from err
+            self._reader = None
+            self._recover(err, scan=False)
         available = {c.topic: c.msgtype for c in self._reader.connections}
         required = _REQUIRED if self.require_camera else ()
         try:
@@ -292,19 +336,67 @@ class Recording:
             self._reader.close()
             self._reader = None
 
+    def _recover(self, cause: Exception, *, scan: bool) -> None:
+        """Open what is readable (``bags.recover``), tell the user once, or raise."""
+        from bags.recover import NothingRecoveredError, RecoveredWarning, open_recovered
+
+        totals = None
+        if self._reader is not None:  # read through its intact index up to a damaged chunk
+            try:
+                totals = (self._reader.message_count, self._reader.duration)
+            except Exception:  # rosbags' readers differ in what they know
+                totals = None
+            self._reader.close()
+            self._reader = None
+        try:
+            self._reader, self.recovery = open_recovered(
+                self.paths,
+                self._store,
+                ros1=all(p.suffix == ".bag" for p in self.paths),  # as AnyReader tells them
+                scan=scan,
+                cause=str(cause).rstrip("."),
+                totals=totals,
+            )
+        except NothingRecoveredError as err:
+            msg = f"cannot read {self._where}: {err}"
+            raise BagError(msg) from cause
+        except BagError as err:  # not a recording at all: what the ordinary reader said
+            msg = f"cannot read {self._where}: {cause}"
+            raise BagError(msg) from err
+        self._scanned = scan
+        warnings.warn(self.recovery.describe(self.name), RecoveredWarning, stacklevel=3)
+
+    def _stream(self, wanted: dict[str, str]) -> Iterator[tuple[Any, int, bytes]]:
+        conns = [c for c in self._reader.connections if c.topic in wanted]
+        return iter(self._reader.messages(connections=conns)) if conns else iter(())
+
     def _messages(self, roles: Sequence[str]) -> Iterator[tuple[str, int, Any]]:
         wanted = {getattr(self.topics, r): r for r in roles if getattr(self.topics, r)}
-        conns = [c for c in self._reader.connections if c.topic in wanted]
         t = 0
-        stream = self._reader.messages(connections=conns)
+        last, same = -1, 0  # the last stamp handed out, and how many messages had it
+        resume: list[int] | None = None  # [stamp, count] to skip up to after a recovery
+        stream = self._stream(wanted)
         while True:
             try:
                 conn, t, raw = next(stream)
             except StopIteration:
                 return
-            except Exception as err:  # a damaged chunk mid-file: stop with a clear error
-                msg = f"{', '.join(map(str, self.paths))} is damaged after {t / 1e9:.3f} s: {err}"
-                raise BagError(msg) from err
+            except Exception as err:  # a damaged chunk mid-file
+                if self._scanned:  # the rebuilt index failed too: stop with a clear error
+                    msg = f"{self._where} is damaged after {t / 1e9:.3f} s: {err}"
+                    raise BagError(msg) from err
+                # read the files through, leaving the damaged chunks out; the rebuilt index
+                # orders messages as the intact one did, so skip those handed out already
+                self._recover(err, scan=True)
+                stream = self._stream(wanted)
+                resume = [last, same]
+                continue
+            if resume is not None:
+                if t < resume[0] or (t == resume[0] and resume[1] > 0):
+                    resume[1] -= t == resume[0]
+                    continue
+                resume = None
+            last, same = t, same + 1 if t == last else 1
             try:
                 msg = self._reader.deserialize(raw, conn.msgtype)
             except Exception:  # a corrupt payload: count it, keep reading
@@ -347,7 +439,15 @@ class Recording:
                 frame = asm.pair(queue.popleft())
                 if frame is not None:
                     yield frame
+        if queue and self.recovery is not None and self.recovery.cut_short:
+            # what these wait for was lost where the recording was cut short: pairing them
+            # with what came before would not give the frames the intact recording gives
+            self.skipped["frame waiting for data lost where the recording was cut short"] += len(
+                queue
+            )
+            queue.clear()
         while queue:
             frame = asm.pair(queue.popleft())
             if frame is not None:
                 yield frame
+        self.pairing_note = asm.pairing_problem()

@@ -528,12 +528,14 @@ def _ray_circle(o: np.ndarray, d: np.ndarray, c: np.ndarray, radius: float) -> n
     return np.where((disc >= 0) & (t > 0), t, np.inf)
 
 
-def _schedule(world: SampleWorld) -> Iterator[tuple[str, int, str]]:
+def _schedule(world: SampleWorld) -> Iterator[tuple[str | None, int, str]]:
     """(topic, stamp_ns, kind) of every message in time order."""
     profile = PROFILES["tiago-ros1" if world.ros1 else "tiago-ros2"]
     stamps = world.stamps()
     end = int(stamps[-1])
-    events: list[tuple[int, int, str, str]] = [(T0 - SEC // 10, 0, profile.tf_static, "static")]
+    events: list[tuple[int, int, str | None, str]] = [
+        (T0 - SEC // 10, 0, profile.tf_static, "static")
+    ]
     events.append((T0 - SEC // 20, 1, profile.goal, "goal"))
     tf_period = SEC // 20
     events += [
@@ -581,18 +583,20 @@ def write_sample(
     stage.mkdir(parents=True)
     tmp = stage / out.name
     if ros1:
-        from rosbags.rosbag1 import Writer
+        from rosbags.rosbag1 import Writer as Writer1
 
-        writer: Any = Writer(tmp)
+        writer: Any = Writer1(tmp)
     else:
-        from rosbags.rosbag2 import StoragePlugin, Writer
+        from rosbags.rosbag2 import StoragePlugin
+        from rosbags.rosbag2 import Writer as Writer2
 
-        writer = Writer(tmp, version=9, storage_plugin=StoragePlugin.MCAP)
+        writer = Writer2(tmp, version=9, storage_plugin=StoragePlugin.MCAP)
     rng = np.random.default_rng(seed)
     conns: dict[str, Any] = {}
     optical = world.frames.optical
 
-    def put(topic: str, ns: int, msg: Any) -> None:
+    def put(topic: str | None, ns: int, msg: Any) -> None:
+        assert topic is not None  # the TIAGo profiles name every role
         if topic not in conns:
             conns[topic] = writer.add_connection(topic, msg.__msgtype__, typestore=store)
         writer.write(conns[topic], ns, f.serialize(msg))
@@ -667,7 +671,7 @@ def read_ground_truth(path: Path) -> dict[int, np.ndarray]:
             msg = f"{path} has no {GROUND_TRUTH_TOPIC}: not a socialnav sample recording"
             raise BagError(msg)
         for conn, _, raw in reader.messages(connections=conns):
-            msg = reader.deserialize(raw, conn.msgtype)
-            ns = msg.header.stamp.sec * SEC + msg.header.stamp.nanosec
-            out[ns] = np.array([[p.position.x, p.position.y, p.position.z] for p in msg.poses])
+            people: Any = reader.deserialize(raw, conn.msgtype)
+            ns = people.header.stamp.sec * SEC + people.header.stamp.nanosec
+            out[ns] = np.array([[p.position.x, p.position.y, p.position.z] for p in people.poses])
     return out

@@ -29,12 +29,15 @@ def write_recording(
     start_ms: int = 1_000,
     tf: bool = True,
     stamps_ms: list[int] | None = None,
+    compression: str | None = None,
+    chunk_bytes: int | None = None,
 ) -> Path:
     """n RGB-D frames at 10 Hz from ``start_ms``, camera_info first, TF, scans at 20 Hz, a goal.
 
     storage: "mcap", "sqlite3" or "ros1". Pixel (0, 0) of frame k holds red = k, depth = 1 + k.
     tf: write TF (static and dynamic). stamps_ms: header stamps of the images instead of 10 Hz
-    (written in this order, e.g. going backwards or repeated).
+    (written in this order, e.g. going backwards or repeated). compression ("bz2", "lz4") and
+    chunk_bytes (chunk size) for ROS 1.
     """
     ros1 = storage == "ros1"
     store = typestore_for(ros1)
@@ -44,6 +47,10 @@ def write_recording(
         from rosbags.rosbag1 import Writer
 
         writer = Writer(path)
+        if compression:
+            writer.set_compression(Writer.CompressionFormat[compression.upper()])
+        if chunk_bytes:
+            writer.chunk_threshold = chunk_bytes
     else:
         from rosbags.rosbag2 import StoragePlugin, Writer
 
