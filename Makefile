@@ -12,7 +12,7 @@ $(STAMP): pyproject.toml
 	# pip takes them from PyPI
 	$(BIN)/pip install --quiet 'torch==2.14.1' 'torchvision==0.29.1' \
 		|| $(BIN)/pip install --quiet 'torch>=2.4' 'torchvision>=0.19'
-	$(BIN)/pip install --quiet -e '.[viz,dev]'
+	$(BIN)/pip install --quiet -e '.[viz,dev,cluster]'
 	touch $(STAMP)
 
 demo: $(STAMP)
@@ -47,9 +47,11 @@ ros2: $(STAMP)
 		> "$$($(ROS2_VENV)/bin/python -c 'import sysconfig; print(sysconfig.get_paths()["purelib"])')/socialnav_project.pth"
 	@bash scripts/install_ros2.sh $(ROS2_VENV)
 
+# mypy: the packages, as configured in pyproject.toml ([tool.mypy]; cache in .mypy_cache)
 lint: $(STAMP)
 	$(BIN)/ruff check .
 	$(BIN)/ruff format --check .
+	$(BIN)/mypy
 
 eval: $(STAMP)
 	$(BIN)/socialnav eval

@@ -5,6 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+import numpy.typing as npt
 
 from calib.errors import CalibError
 
@@ -17,7 +18,7 @@ __all__ = [
 ]
 
 
-def quat_to_matrix(q: np.ndarray) -> np.ndarray:
+def quat_to_matrix(q: npt.ArrayLike) -> np.ndarray:
     """Rotation matrix (3, 3) of a quaternion (x, y, z, w); normalised first.
 
     Raises:
@@ -123,7 +124,7 @@ class Transform:
         return cls._trusted(np.eye(3), np.zeros(3))
 
     @classmethod
-    def from_quat(cls, translation: np.ndarray, quat_xyzw: np.ndarray) -> Transform:
+    def from_quat(cls, translation: npt.ArrayLike, quat_xyzw: npt.ArrayLike) -> Transform:
         """From a translation [m] and a quaternion (x, y, z, w)."""
         return cls(quat_to_matrix(quat_xyzw), np.asarray(translation, dtype=np.float64))
 

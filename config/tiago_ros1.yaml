@@ -15,6 +15,7 @@ world_frame: odom                         # the cost map's frame: move_base's lo
 robot_frame: base_footprint
 every: 1                                  # run the network on every frame
 detector: auto                            # auto, pytorch, openvino, onnx
+device: cpu                               # cpu, cuda, cuda:N, auto (cuda when there is a GPU)
 imgsz: 640
 fast_imgsz: 320
 full_every: 4

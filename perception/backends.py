@@ -17,6 +17,7 @@ import sys
 import warnings
 from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -25,9 +26,9 @@ from perception.detector import (
     Detections,
     Detector,
     UltralyticsDetector,
-    offline_ultralytics,
+    resolve_device,
 )
-from perception.errors import WeightsError
+from perception.errors import DeviceError, WeightsError
 from perception.weights import default_weights, sha256_of
 
 __all__ = [
@@ -41,8 +42,9 @@ __all__ = [
 
 BACKENDS = ("pytorch", "openvino", "onnx")
 _NEEDS = {"openvino": ("openvino",), "onnx": ("onnxruntime", "onnx")}
+_INSTALL = {"openvino": "pip install openvino", "onnx": "pip install 'socialnav[onnx]'"}
 _SUFFIX = {"openvino": "_openvino_model", "onnx": ".onnx"}
-PREFERENCE = ("openvino", "onnx", "pytorch")  # measured by scripts/bench_perception.py
+PREFERENCE = ("openvino", "onnx", "pytorch")  # on a CPU; measured by scripts/bench_perception.py
 
 
 def cache_dir() -> Path:
@@ -85,6 +87,13 @@ class ExportedDetector:
         imgsz: long side of the network input.
         conf, iou: detection thresholds.
         progress: print a message while exporting.
+        device: ``cpu``; ``cuda``, ``cuda:N`` or ``auto`` (a CUDA GPU when torch sees one) only
+            with ``onnx`` and an ONNX Runtime built for CUDA (``onnxruntime-gpu``): OpenVINO
+            does not run on NVIDIA GPUs.
+
+    Raises:
+        WeightsError: the runtime is not installed or the weights file is missing.
+        DeviceError: the runtime cannot use the CUDA device asked for.
     """
 
     def __init__(
@@ -96,18 +105,25 @@ class ExportedDetector:
         conf: float = 0.25,
         iou: float = 0.7,
         progress: bool = True,
+        device: str = "cpu",
     ) -> None:
         if backend not in _NEEDS:
             msg = f"unknown exported backend {backend!r}; choose from {sorted(_NEEDS)}"
             raise ValueError(msg)
         if not available(backend):
-            need = " ".join(_NEEDS[backend])
-            msg = f"the {backend} backend needs: pip install {need}"
+            need = ", ".join(_NEEDS[backend])
+            msg = f"the {backend} backend needs {need}, not installed: {_INSTALL[backend]}"
             raise WeightsError(msg)
         if imgsz <= 0 or imgsz % 32:
             msg = f"image size must be a positive multiple of 32, not {imgsz}"
             raise ValueError(msg)
-        offline_ultralytics()
+        self.device = resolve_device(device)
+        if self.device != "cpu" and backend == "openvino":
+            msg = (
+                f"device {device!r}: the openvino backend runs on the CPU only; on a CUDA GPU "
+                "use the pytorch backend (--detector pytorch or auto)"
+            )
+            raise DeviceError(msg)
         src = Path(weights) if weights is not None else default_weights()
         if not src.is_file():
             msg = f"detector weights {src} do not exist"
@@ -116,9 +132,7 @@ class ExportedDetector:
         self.path = self._export(src, progress)
         self._runs: dict[tuple[int, int], Callable[[np.ndarray], np.ndarray]] = {}
         if backend == "onnx":
-            import onnxruntime as ort
-
-            self._session = ort.InferenceSession(str(self.path), providers=["CPUExecutionProvider"])
+            self._session = _onnx_session(self.path, self.device)
 
     def _export(self, src: Path, progress: bool) -> Path:
         folder = cache_dir() / f"{src.stem}-{sha256_of(src)[:16]}-{self.backend}-dynamic"
@@ -136,8 +150,9 @@ class ExportedDetector:
         fmt = "openvino" if self.backend == "openvino" else "onnx"
         with warnings.catch_warnings():  # torch.jit tracing warnings, harmless for export
             warnings.simplefilter("ignore")
+            # on the CPU wherever it runs later: the same file for every machine
             YOLO(str(tmp / src.name)).export(
-                format=fmt, imgsz=self.imgsz, dynamic=True, verbose=False
+                format=fmt, imgsz=self.imgsz, dynamic=True, device="cpu", verbose=False
             )
         (tmp / src.name).unlink()
         shutil.rmtree(folder, ignore_errors=True)
@@ -195,11 +210,27 @@ class ExportedDetector:
             self.conf,
             self.iou,
         )
-        idx = np.asarray(idx, dtype=int).reshape(-1)
-        boxes = (boxes[idx] - [left, top, left, top]) / r
+        kept = np.asarray(idx, dtype=int).reshape(-1)
+        boxes = (boxes[kept] - [left, top, left, top]) / r
         h, w = np.asarray(rgb).shape[:2]
         boxes = np.clip(boxes, 0, [w, h, w, h])
-        return Detections(boxes, scores[idx])
+        return Detections(boxes, scores[kept])
+
+
+def _onnx_session(path: Path, device: str) -> Any:
+    """An ONNX Runtime session on the CPU, or on CUDA device ``device`` (``cuda``, ``cuda:N``)."""
+    import onnxruntime as ort
+
+    if device == "cpu":
+        return ort.InferenceSession(str(path), providers=["CPUExecutionProvider"])
+    if "CUDAExecutionProvider" not in ort.get_available_providers():
+        msg = (
+            f"device {device!r}: this ONNX Runtime has no CUDA support; install onnxruntime-gpu "
+            "in place of onnxruntime, or use the pytorch backend (--detector pytorch)"
+        )
+        raise DeviceError(msg)
+    cuda = ("CUDAExecutionProvider", {"device_id": int(device.partition(":")[2] or 0)})
+    return ort.InferenceSession(str(path), providers=[cuda, "CPUExecutionProvider"])
 
 
 class AlternatingDetector:
@@ -240,21 +271,34 @@ def make_backend(
     conf: float = 0.25,
     fast_imgsz: int | None = None,
     full_every: int = 1,
+    device: str = "cpu",
 ) -> Detector:
-    """A detector: ``pytorch``, ``openvino``, ``onnx``, or ``auto`` (the fastest installed); with
-    ``fast_imgsz`` and ``full_every`` > 1, an ``AlternatingDetector`` that runs ``imgsz`` on
-    every ``full_every``-th frame and ``fast_imgsz`` on the others."""
+    """A detector: ``pytorch``, ``openvino``, ``onnx``, or ``auto`` (the fastest installed for
+    ``device``); with ``fast_imgsz`` and ``full_every`` > 1, an ``AlternatingDetector`` that runs
+    ``imgsz`` on every ``full_every``-th frame and ``fast_imgsz`` on the others.
+
+    Args:
+        device: ``cpu``, ``cuda``, ``cuda:N`` or ``auto`` (a CUDA GPU when torch sees one). On
+            a GPU ``auto`` picks the pytorch backend (OpenVINO runs on the CPU only; on the CPU
+            the exported networks are faster).
+
+    Raises:
+        ValueError: an unknown backend or device name.
+        WeightsError, DeviceError: see ``UltralyticsDetector`` and ``ExportedDetector``.
+    """
+    device = resolve_device(device)
     if fast_imgsz is not None and full_every > 1:
         return AlternatingDetector(
-            make_backend(backend, weights, imgsz=imgsz, conf=conf),
-            make_backend(backend, weights, imgsz=fast_imgsz, conf=conf),
+            make_backend(backend, weights, imgsz=imgsz, conf=conf, device=device),
+            make_backend(backend, weights, imgsz=fast_imgsz, conf=conf, device=device),
             full_every,
         )
     if backend == "auto":
-        backend = next(b for b in PREFERENCE if b == "pytorch" or available(b))
+        preference = PREFERENCE if device == "cpu" else ("pytorch",)
+        backend = next(b for b in preference if b == "pytorch" or available(b))
     if backend == "pytorch":
-        return UltralyticsDetector(weights, conf=conf, imgsz=imgsz)
+        return UltralyticsDetector(weights, conf=conf, imgsz=imgsz, device=device)
     if backend not in BACKENDS:
         msg = f"unknown detector backend {backend!r}; choose from auto, {', '.join(BACKENDS)}"
         raise ValueError(msg)
-    return ExportedDetector(backend, weights, imgsz=imgsz, conf=conf)
+    return ExportedDetector(backend, weights, imgsz=imgsz, conf=conf, device=device)

@@ -2,23 +2,41 @@
 
 A detector takes an RGB image (H, W, 3) uint8 and returns the people in it as ``Detections``.
 Backends are swappable; tests use fakes.
+
+Ultralytics reads its settings from the environment once, when it is first imported (whether it
+is online, may install packages, talks): a program that must not download or install anything
+calls ``offline_ultralytics()`` before anything imports ultralytics (the ``socialnav`` command
+does, first thing). This package never changes the environment itself.
 """
 
 from __future__ import annotations
 
 import os
+import re
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Protocol
+from typing import Any, Protocol
 
 import numpy as np
 
-from perception.errors import WeightsError
+from perception.errors import DeviceError, WeightsError
 from perception.weights import default_weights
 
-__all__ = ["Detections", "Detector", "UltralyticsDetector", "offline_ultralytics"]
+__all__ = [
+    "DEVICES",
+    "Detections",
+    "Detector",
+    "UltralyticsDetector",
+    "is_device",
+    "offline_ultralytics",
+    "resolve_device",
+]
 
 PERSON = 0  # COCO class id
+
+#: How a device is named (``--device``, the ``device`` option, ``device=`` arguments).
+DEVICES = "cpu, cuda, cuda:N or auto"
+_DEVICE = re.compile(r"cpu|auto|cuda(:\d+)?")
 
 
 @dataclass(frozen=True)
@@ -60,10 +78,47 @@ class Detector(Protocol):
 
 
 def offline_ultralytics() -> None:
-    """Settings that keep ultralytics from downloading or installing anything."""
+    """Keep ultralytics from going online, installing packages or printing its progress.
+
+    Sets ``YOLO_OFFLINE=1``, ``YOLO_AUTOINSTALL=false`` and ``YOLO_VERBOSE=false`` in
+    ``os.environ`` where they are unset (a value the user set wins). Ultralytics reads them when
+    it is first imported, so call this at the start of a program, before anything imports
+    ultralytics (child processes inherit them); the detectors never call it.
+    """
     os.environ.setdefault("YOLO_OFFLINE", "1")
     os.environ.setdefault("YOLO_AUTOINSTALL", "false")
     os.environ.setdefault("YOLO_VERBOSE", "false")
+
+
+def is_device(device: object) -> bool:
+    """Whether ``device`` names a device: ``cpu``, ``cuda``, ``cuda:N`` or ``auto``."""
+    return isinstance(device, str) and _DEVICE.fullmatch(device) is not None
+
+
+def resolve_device(device: str) -> str:
+    """The torch device to run on: ``cpu``, ``cuda`` or ``cuda:N`` as given, checked to exist;
+    ``auto``: ``cuda`` when torch sees a CUDA GPU, else ``cpu``.
+
+    Raises:
+        ValueError: ``device`` is none of those names.
+        DeviceError: a CUDA device is asked for and torch sees none (or fewer).
+    """
+    if not is_device(device):
+        msg = f"device must be {DEVICES}, not {device!r}"
+        raise ValueError(msg)
+    if device == "cpu":
+        return device
+    import torch
+
+    count = torch.cuda.device_count() if torch.cuda.is_available() else 0
+    if device == "auto":
+        return "cuda" if count else "cpu"
+    index = int(device.partition(":")[2] or 0)
+    if index >= count:
+        seen = f"torch sees {count} CUDA device(s)" if count else "torch sees no CUDA device"
+        msg = f"device {device!r}: {seen}; use device cpu or auto (--device cpu)"
+        raise DeviceError(msg)
+    return device
 
 
 class UltralyticsDetector:
@@ -74,6 +129,12 @@ class UltralyticsDetector:
         conf: minimum confidence.
         imgsz: inference image size (the long side, a multiple of 32).
         iou: non-maximum suppression threshold.
+        device: where the network runs: ``cpu``, ``cuda``, ``cuda:N`` or ``auto`` (a CUDA GPU
+            when torch sees one); ``resolve_device``.
+
+    Raises:
+        WeightsError: the weights file is missing.
+        DeviceError: the CUDA device asked for is not there.
     """
 
     def __init__(
@@ -83,8 +144,9 @@ class UltralyticsDetector:
         conf: float = 0.25,
         imgsz: int = 640,
         iou: float = 0.7,
+        device: str = "cpu",
     ) -> None:
-        offline_ultralytics()
+        self.device = resolve_device(device)
         path = Path(weights) if weights is not None else default_weights()
         if not path.is_file():
             msg = f"detector weights {path} do not exist"
@@ -97,15 +159,17 @@ class UltralyticsDetector:
 
     def detect(self, rgb: np.ndarray) -> Detections:
         bgr = np.ascontiguousarray(np.asarray(rgb)[..., ::-1])  # ultralytics takes BGR arrays
-        result = self._model.predict(
+        results: Any = self._model.predict(  # a list of Results, one per image
             bgr,
             conf=self.conf,
             iou=self.iou,
             imgsz=self.imgsz,
             classes=[PERSON],
-            device="cpu",
+            device=self.device,
             verbose=False,
-        )[0]
+        )
+        result = results[0]
         if result.boxes is None or len(result.boxes) == 0:
             return Detections.empty()
-        return Detections(result.boxes.xyxy.numpy(), result.boxes.conf.numpy())
+        boxes = result.boxes.cpu()  # on a GPU the tensors are there
+        return Detections(boxes.xyxy.numpy(), boxes.conf.numpy())

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-__all__ = ["PerceptionError", "WeightsError"]
+__all__ = ["DeviceError", "PerceptionError", "WeightsError"]
 
 
 class PerceptionError(Exception):
@@ -11,3 +11,7 @@ class PerceptionError(Exception):
 
 class WeightsError(PerceptionError):
     """Detector weights are missing, unreadable or not the expected file."""
+
+
+class DeviceError(PerceptionError):
+    """The device a detector is to run on is not there (no CUDA GPU, or a runtime without it)."""

@@ -43,7 +43,8 @@ def torso_range(
     z = float(np.median(patch[valid]))
     if not cfg.min_depth <= z <= cfg.max_depth:
         return None
-    p = world_from_optical.apply(camera.backproject(np.array([[(x1 + x2) / 2, (y1 + y2) / 2]]), z))
+    centre = np.array([[(x1 + x2) / 2, (y1 + y2) / 2]])
+    p = world_from_optical.apply(camera.backproject(centre, np.array([z])))
     return float(np.linalg.norm(p[0, :2] - world_from_optical.translation[:2]))
 
 

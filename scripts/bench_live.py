@@ -60,6 +60,9 @@ def _rss_mib(pid: int) -> float:
 
 
 def main() -> None:
+    from perception.detector import offline_ultralytics
+
+    offline_ultralytics()  # before anything imports ultralytics
     ap = argparse.ArgumentParser(description=__doc__)
     mw = ap.add_mutually_exclusive_group(required=True)
     mw.add_argument("--ros1", action="store_true")

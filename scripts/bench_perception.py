@@ -113,6 +113,9 @@ def compare_boxes(reference, other, images: list[np.ndarray]) -> float:
 
 
 def main() -> None:
+    from perception.detector import offline_ultralytics
+
+    offline_ultralytics()  # before anything imports ultralytics
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--bag", type=Path, help="sample recording (default: the demo's cached one)")
     p.add_argument("--backend", nargs="+", default=["pytorch", "openvino"])

@@ -6,6 +6,14 @@ import pytest
 import torch
 
 
+def pytest_configure(config: pytest.Config) -> None:
+    """Ultralytics' offline settings, as the ``socialnav`` command sets them: before any test
+    imports ultralytics, which reads them then."""
+    from perception.detector import offline_ultralytics
+
+    offline_ultralytics()
+
+
 @pytest.fixture(autouse=True, scope="session")
 def _torch_threads() -> None:
     torch.set_num_threads(2)

@@ -291,6 +291,7 @@ class Tracker:
                 and (stamp_ns - t.last_seen_ns) / SEC >= cfg.memory_after
             ):
                 t.state = MEMORY
+                assert t.seen_x is not None and t.seen_cov is not None  # confirmed: updated
                 t.kf.x = t.seen_x.copy()
                 t.kf.x[2:] = 0.0
                 t.kf.P = t.seen_cov.copy()

@@ -1,15 +1,19 @@
+import os
+import re
+
 import cv2
 import numpy as np
 import pytest
 
+from perception import backends
 from perception.backends import (
     AlternatingDetector,
     ExportedDetector,
     letterbox_params,
     make_backend,
 )
-from perception.detector import Detections, UltralyticsDetector
-from perception.errors import WeightsError
+from perception.detector import Detections, UltralyticsDetector, is_device, resolve_device
+from perception.errors import DeviceError, WeightsError
 from perception.weights import YOLOV8N_SHA256, default_weights, sha256_of
 from socialnav.sample import asset_path
 
@@ -111,3 +115,61 @@ def test_alternating_detector_runs_the_full_size_every_nth_frame():
     assert isinstance(make_backend("pytorch"), UltralyticsDetector)
     both = make_backend("pytorch", imgsz=640, fast_imgsz=320, full_every=2)
     assert isinstance(both, AlternatingDetector) and both.fast.imgsz == 320
+
+
+@pytest.fixture
+def one_gpu(monkeypatch):
+    """torch sees one CUDA device (nothing runs on it)."""
+    import torch
+
+    monkeypatch.setattr(torch.cuda, "is_available", lambda: True)
+    monkeypatch.setattr(torch.cuda, "device_count", lambda: 1)
+
+
+def test_device_names_and_auto(monkeypatch):
+    import torch
+
+    monkeypatch.setattr(torch.cuda, "is_available", lambda: False)
+    assert resolve_device("cpu") == "cpu"
+    assert resolve_device("auto") == "cpu"
+    for bad in ("gpu", "cuda:", "CPU", "cuda:x", ""):
+        assert not is_device(bad)
+        with pytest.raises(ValueError, match=re.escape(f"cpu, cuda, cuda:N or auto, not {bad!r}")):
+            resolve_device(bad)
+    with pytest.raises(DeviceError, match="'cuda': torch sees no CUDA device; use device cpu"):
+        resolve_device("cuda")
+
+
+def test_devices_with_a_gpu(one_gpu):
+    assert [resolve_device(d) for d in ("auto", "cuda", "cuda:0", "cpu")] == [
+        "cuda",
+        "cuda",
+        "cuda:0",
+        "cpu",
+    ]
+    with pytest.raises(DeviceError, match=r"'cuda:1': torch sees 1 CUDA device\(s\)"):
+        resolve_device("cuda:1")
+
+
+def test_auto_backend_on_a_gpu_is_pytorch(one_gpu):
+    det = make_backend("auto", device="auto")  # loading the weights touches no GPU
+    assert isinstance(det, UltralyticsDetector) and det.device == "cuda"
+    both = make_backend("auto", fast_imgsz=320, full_every=2, device="cuda:0")
+    assert isinstance(both, AlternatingDetector)
+    assert both.full.device == both.fast.device == "cuda:0"
+    with pytest.raises(DeviceError, match="the openvino backend runs on the CPU only"):
+        make_backend("openvino", device="cuda")
+
+
+def test_missing_onnx_runtime_names_the_extra(monkeypatch):
+    monkeypatch.setattr(backends, "available", lambda backend: False)
+    with pytest.raises(WeightsError, match=re.escape("pip install 'socialnav[onnx]'")):
+        make_backend("onnx")
+
+
+def test_detectors_leave_the_environment_alone(monkeypatch):
+    for name in ("YOLO_OFFLINE", "YOLO_AUTOINSTALL", "YOLO_VERBOSE"):
+        monkeypatch.delenv(name, raising=False)
+    before = dict(os.environ)
+    UltralyticsDetector(conf=0.25)
+    assert dict(os.environ) == before
