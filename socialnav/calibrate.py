@@ -34,7 +34,7 @@ class CalibReport:
             f"  height {e.height:.3f} m, pitch {np.rad2deg(e.pitch):.2f}° (down), "
             f"roll {np.rad2deg(e.roll):.2f}°",
         ]
-        if self.tf_height is not None:
+        if self.tf_height is not None and self.tf_pitch is not None and self.tf_roll is not None:
             out.append(
                 f"TF {self.robot_frame} → {self.camera_frame}: height {self.tf_height:.3f} m, "
                 f"pitch {np.rad2deg(self.tf_pitch):.2f}°, roll {np.rad2deg(self.tf_roll):.2f}°"
@@ -88,6 +88,7 @@ def calibrate(
                 tf_vals.append((float(pose.translation[2]), pitch, roll))
             if len(estimates) >= frames:
                 break
+    last_error = rec.pairing_note or last_error  # no frame: how far colour and depth missed
     if not estimates:
         msg = f"cannot estimate the floor: {last_error}"
         raise CalibError(msg)

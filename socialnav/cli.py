@@ -58,8 +58,9 @@ def _cmd_eval(args: argparse.Namespace) -> int:
     from costmap.errors import CostmapError
     from costmap.evaluate import evaluation_table, run_evaluation
     from costmap.model import DEFAULT_WEIGHTS, load_model
+    from costmap.scenes import SET_GROUPS
 
-    names = ["queue", "groups", "mixed"] if args.set == "all" else [args.set]
+    names = list(SET_GROUPS.get(args.set, (args.set,)))
     try:
         models = {"ours": load_model(args.model)}
         paper = (
@@ -84,11 +85,15 @@ def _cmd_eval(args: argparse.Namespace) -> int:
 
 
 def _cmd_train(args: argparse.Namespace) -> int:
+    import os
+
     import torch
 
     from costmap.evaluate import quick_success
     from costmap.train import TrainConfig, train
 
+    if args.minutes is not None and not args.minutes > 0:
+        raise UserError(f"--minutes must be positive, got {args.minutes}")
     cfg = TrainConfig(
         arch=args.arch,
         samples=args.samples,
@@ -101,6 +106,8 @@ def _cmd_train(args: argparse.Namespace) -> int:
         pos_weight=args.pos_weight,
         goal_weight=args.goal_weight,
         mouth_weight=args.mouth_weight,
+        minutes=args.minutes,
+        mixture=args.mixture,
     )
     out = Path(args.out)
     if out.exists() and not (args.force or args.resume):
@@ -108,10 +115,18 @@ def _cmd_train(args: argparse.Namespace) -> int:
     torch.set_num_threads(args.threads)
     command = "socialnav " + " ".join(shlex.quote(a) for a in sys.argv[1:])
     try:
-        metrics = train(cfg, out, resume=args.resume, command=command, evaluate=quick_success)
+        metrics = train(
+            cfg,
+            out,
+            resume=args.resume,
+            command=command,
+            evaluate=quick_success,
+            device=args.device,
+        )
     except (FileNotFoundError, ValueError) as err:
         raise UserError(str(err)) from err
-    print(f"wrote {out}: " + ", ".join(f"{k} {v:.4g}" for k, v in metrics.items()))
+    if os.environ.get("RANK", "0") == "0":  # under torchrun, process 0 wrote the weights
+        print(f"wrote {out}: " + ", ".join(f"{k} {v:.4g}" for k, v in metrics.items()))
     return 0
 
 
@@ -186,20 +201,32 @@ def _config(args: argparse.Namespace) -> Any:
 
 
 def _cmd_replay(args: argparse.Namespace) -> int:
-    from socialnav.replay import run_replays
+    from socialnav.replay import find_recordings, run_replays
 
-    bags = [Path(b) for b in args.bag]
-    for b in bags:
-        if not b.exists():
-            raise UserError(f"recording not found: {b}")
-        if not (b.is_file() or (b / "metadata.yaml").is_file()):
-            raise UserError(f"{b} is neither a ROS 1 .bag file nor a ROS 2 bag folder")
-    cfg = _config(args)
+    paths = [Path(b) for b in args.bag]
     try:
-        summaries = run_replays(bags, Path(args.out), cfg, force=args.force, jobs=args.jobs)
+        find_recordings(paths, exclude=Path(args.out))  # bad paths said before any work
     except ValueError as err:
         raise UserError(str(err)) from err
-    return 0 if all("error" not in s for s in summaries) else 2
+    cfg = _config(args)
+    runner = None
+    if args.ray is not None:
+        from socialnav.cluster import ray_runner
+
+        runner = ray_runner(None if args.ray == "auto" else args.ray, actors=args.jobs)
+    try:
+        rows = run_replays(
+            paths, Path(args.out), cfg, force=args.force, jobs=args.jobs or 1, runner=runner
+        )
+    except ValueError as err:
+        raise UserError(str(err)) from err
+    except Exception as err:
+        from socialnav.cluster import ClusterError
+
+        if isinstance(err, ClusterError):
+            raise UserError(str(err)) from err
+        raise
+    return 0 if all(r["status"] != "failed" for r in rows) else 2
 
 
 def _cmd_sample_bag(args: argparse.Namespace) -> int:
@@ -248,7 +275,8 @@ def _cmd_live(args: argparse.Namespace) -> int:
 def _cmd_demo(args: argparse.Namespace) -> int:
     from socialnav.demo import run_demo
 
-    run_demo(Path(args.out))
+    cfg = _config(args)
+    run_demo(Path(args.out), device=cfg.device)
     return 0
 
 
@@ -290,7 +318,15 @@ def _pipeline_options(p: argparse.ArgumentParser, live: bool = False) -> None:
         " 1: always)",
     )
     p.add_argument("--conf", type=float, help="detector confidence (default: 0.25)")
+    _device_option(p)
     p.add_argument("--model", help="social cost model weights (default: the shipped model)")
+    p.add_argument(
+        "--rerun-depth",
+        dest="rerun_depth",
+        choices=["reduced", "full"],
+        help="rerun: depth at 1/4 resolution on every 2nd frame (reduced, the default; "
+        "≈0.7 MB/s in all) or in full on every frame (full, ≈5 MB/s)",
+    )
     p.add_argument(
         "--pair-tolerance-ms",
         "--pair-tolerance",
@@ -316,6 +352,16 @@ def _pipeline_options(p: argparse.ArgumentParser, live: bool = False) -> None:
         )
 
 
+def _device_option(p: argparse.ArgumentParser) -> None:
+    """``--device`` (the ``device`` option of ``socialnav.config``)."""
+    p.add_argument(
+        "--device",
+        metavar="DEVICE",
+        help="where the detector runs: cpu (default), cuda, cuda:N, or auto: cuda when torch "
+        "sees a GPU (there the auto detector is pytorch)",
+    )
+
+
 def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="socialnav",
@@ -325,7 +371,8 @@ def _parser() -> argparse.ArgumentParser:
 
     d = sub.add_parser("demo", help="run the model on sample scenes and draw them")
     d.add_argument("--out", default="out/demo", help="output folder (default: out/demo)")
-    d.set_defaults(func=_cmd_demo)
+    _device_option(d)
+    d.set_defaults(func=_cmd_demo, params=None)
 
     c = sub.add_parser("costmap", help="social cost maps for scenes in a JSON Lines file")
     c.add_argument(
@@ -335,9 +382,16 @@ def _parser() -> argparse.ArgumentParser:
     c.add_argument("--model", help="weights (.safetensors); default: the shipped model")
     c.set_defaults(func=_cmd_costmap)
 
-    e = sub.add_parser("eval", help="success rates on the paper's three test sets")
-    e.add_argument("--set", choices=["queue", "groups", "mixed", "all"], default="all")
-    e.add_argument("--n", type=int, help="scenes per set (default: the paper's 400/300/300)")
+    from costmap.scenes import MIXTURES, SET_GROUPS, TEST_SETS
+
+    e = sub.add_parser("eval", help="success rates on the paper's test sets and past its limits")
+    e.add_argument(
+        "--set",
+        choices=[*TEST_SETS, *SET_GROUPS],
+        default="all",
+        help="a test set or a selection: paper (its three sets), sparse, all-limits, all (default)",
+    )
+    e.add_argument("--n", type=int, help="scenes per set (default: the stored sets' sizes)")
     e.add_argument(
         "--seed", type=int, help="draw new sets with this seed (default: the fixed sets)"
     )
@@ -354,10 +408,33 @@ def _parser() -> argparse.ArgumentParser:
     k.set_defaults(func=_cmd_calib)
 
     r = sub.add_parser("replay", help="replay recordings: people, tracks and social cost maps")
-    r.add_argument("bag", nargs="+", help="recordings: ROS 1 .bag files or ROS 2 bag folders")
-    r.add_argument("--out", required=True, help="output folder (DIR/<name>/ with several bags)")
-    r.add_argument("--jobs", type=int, default=1, help="recordings replayed in parallel")
-    r.add_argument("--force", action="store_true", help="replace existing outputs")
+    r.add_argument(
+        "bag",
+        nargs="+",
+        metavar="PATH",
+        help="recordings (ROS 1 .bag files, ROS 2 bag folders) or folders searched for them",
+    )
+    r.add_argument(
+        "--out",
+        required=True,
+        help="output folder; with several recordings or a folder its tree is mirrored here",
+    )
+    r.add_argument(
+        "--jobs",
+        type=int,
+        help="recordings replayed in parallel (default 1; with --ray: actors, one per CPU)",
+    )
+    r.add_argument(
+        "--ray",
+        nargs="?",
+        const="auto",
+        metavar="ADDRESS",
+        help="replay on a Ray cluster: auto (default; RAY_ADDRESS or this machine's), HOST:PORT "
+        "or ray://HOST:10001 (needs the cluster extra)",
+    )
+    r.add_argument(
+        "--force", action="store_true", help="replay again recordings whose outputs are complete"
+    )
     r.add_argument(
         "--rerun", help="write a rerun recording (.rrd; a folder: one per bag), or a viewer URL"
     )
@@ -385,16 +462,49 @@ def _parser() -> argparse.ArgumentParser:
     b.add_argument("--force", action="store_true", help="replace OUT")
     b.set_defaults(func=_cmd_sample_bag)
 
-    t = sub.add_parser("train", help="train a network on generated scenes")
+    t = sub.add_parser(
+        "train",
+        help="train a network on generated scenes",
+        description="Train a network on generated scenes. Under torchrun with several processes "
+        "it trains data-parallel (gloo on the CPU, nccl on GPUs); process 0 writes the files.",
+    )
     t.add_argument("--out", required=True, help="weights file to write (.safetensors)")
     t.add_argument("--arch", default="sunet", choices=["sunet", "paper"])
-    t.add_argument("--samples", type=int, default=200_000, help="fresh samples per epoch")
+    t.add_argument(
+        "--samples",
+        type=int,
+        default=200_000,
+        help="fresh samples per epoch and process (N processes: N times as many, same steps)",
+    )
     t.add_argument("--epochs", type=int, default=3)
-    t.add_argument("--batch-size", type=int, default=64)
+    t.add_argument(
+        "--batch-size",
+        type=int,
+        default=64,
+        help="samples per step and process (N processes: N times larger steps; default: 64)",
+    )
     t.add_argument("--lr", type=float, default=3e-3)
     t.add_argument("--seed", type=int, default=0)
-    t.add_argument("--workers", type=int, default=1, help="data-generating processes")
-    t.add_argument("--threads", type=int, default=2, help="torch threads for training")
+    t.add_argument("--workers", type=int, default=1, help="data-generating processes per process")
+    t.add_argument("--threads", type=int, default=2, help="torch threads per process")
+    t.add_argument(
+        "--device",
+        choices=["cpu", "cuda"],
+        help="where to train (cuda: one GPU per process); default: cuda when available",
+    )
+    t.add_argument(
+        "--mixture",
+        choices=list(MIXTURES),
+        default="paper",
+        help="training scenes: paper (the shipped weights) or limits (sparse, curved queues, "
+        "groups by the goal; costmap/MODEL.md)",
+    )
+    t.add_argument(
+        "--minutes",
+        type=float,
+        help="wall-clock budget: the learning rate decays over it and training stops when it is "
+        "spent (--samples/--epochs then only bound the steps; evaluation does not count)",
+    )
     t.add_argument(
         "--views",
         type=int,
@@ -408,14 +518,46 @@ def _parser() -> argparse.ArgumentParser:
     t.add_argument(
         "--mouth-weight", type=float, default=4.0, help="extra weight on queue entrances"
     )
-    t.add_argument("--resume", action="store_true", help="continue from OUT.ckpt")
+    t.add_argument(
+        "--resume",
+        action="store_true",
+        help="continue from OUT.ckpt (with as many processes as the run that wrote it)",
+    )
     t.add_argument("--force", action="store_true", help="overwrite OUT")
     t.set_defaults(func=_cmd_train)
     return p
 
 
+def _one_line_warnings() -> None:
+    """Our own warnings (a recording recovered from damage) as one ``warning:`` line each."""
+    import warnings
+
+    from bags.recover import RecoveredWarning
+
+    shown = warnings.showwarning
+    if getattr(shown, "socialnav", False):
+        return
+
+    def show(message: Any, category: type[Warning], *args: Any, **kwargs: Any) -> None:
+        if issubclass(category, RecoveredWarning):
+            print(f"warning: {message}", file=sys.stderr)
+        else:
+            shown(message, category, *args, **kwargs)
+
+    show.socialnav = True  # type: ignore[attr-defined]
+    warnings.showwarning = show
+
+
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point; returns the exit status (2 for bad input, with one line on stderr)."""
+    """Entry point; returns the exit status (2 for bad input, with one line on stderr).
+
+    Sets ultralytics' offline settings first (``offline_ultralytics``): the command never
+    downloads or installs anything.
+    """
+    from perception.detector import offline_ultralytics
+
+    offline_ultralytics()  # before anything imports ultralytics, which reads them then
+    _one_line_warnings()
     argv = list(sys.argv[1:] if argv is None else argv)
     ros_args: list[str] = []
     if argv[:1] == ["live"]:

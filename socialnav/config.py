@@ -16,6 +16,8 @@ Params file keys (all optional)::
     calib: head.yaml                 # camera pose from a calibration file (or auto) instead of TF
     every: 1                         # run the network every N-th frame
     detector: auto                   # auto, pytorch, openvino, onnx
+    device: cpu                      # where the detector runs: cpu, cuda, cuda:N, auto (cuda
+                                     # when torch sees a GPU; auto's detector is then pytorch)
     imgsz: 640
     fast_imgsz: 320
     full_every: 4
@@ -28,6 +30,7 @@ Params file keys (all optional)::
     people_topic: /social_costmap/people
     rerun: live.rrd                  # a rerun recording (replay: or a folder), or a viewer's
                                      # address: rerun+http://HOST:9876/proxy
+    rerun_depth: reduced             # reduced (1/4 resolution, every 2nd frame) or full
 
 A colour or depth topic ending in ``/compressed`` or ``/compressedDepth`` is read as
 sensor_msgs/CompressedImage.
@@ -43,6 +46,7 @@ from typing import Any
 
 from bags.frames import SyncConfig
 from bags.reader import PROFILES, TopicMap
+from perception.detector import DEVICES, is_device
 from perception.localize import LocalizeConfig
 from tracking.tracker import TrackerConfig
 
@@ -75,6 +79,7 @@ class Config:
     calib: str | None = None
     every: int = 1
     detector: str = "auto"
+    device: str = "cpu"
     imgsz: int = 640
     fast_imgsz: int = 320
     full_every: int = FULL_EVERY
@@ -86,6 +91,7 @@ class Config:
     costmap_topic: str = "/social_costmap"
     people_topic: str = "/social_costmap/people"
     rerun: str | None = None
+    rerun_depth: str = "reduced"
     localize: LocalizeConfig = LocalizeConfig()
     tracker: TrackerConfig = TrackerConfig()
 
@@ -135,10 +141,14 @@ class Config:
             msg = f"{where}: unknown parameter {unknown[0]!r}; known: {', '.join(known)}"
             raise ConfigError(msg)
         values = {
-            k: _CHECKS[k](v, lambda why, k=k: ConfigError(f"{where}: {name(k)}: {why}"))
-            for k, v in doc.items()
+            k: _CHECKS[k](v, _prefixed(ConfigError, f"{where}: {name(k)}")) for k, v in doc.items()
         }
         return replace(base or cls(), **values)
+
+
+def _prefixed(bad: Callable[[str], ConfigError], prefix: str) -> Callable[[str], ConfigError]:
+    """``bad`` with ``prefix: `` before each message."""
+    return lambda why: bad(f"{prefix}: {why}")
 
 
 def _string(v: Any, bad: Callable[[str], ConfigError]) -> str:
@@ -173,6 +183,12 @@ def _file(must_exist: bool) -> Callable[..., str | None]:
         return v
 
     return check
+
+
+def _device(v: Any, bad: Callable[[str], ConfigError]) -> str:
+    if not is_device(v):
+        raise bad(f"one of {DEVICES}, not {v!r}")
+    return str(v)
 
 
 def _size(v: Any, bad: Callable[[str], ConfigError]) -> int:
@@ -218,7 +234,7 @@ def _topics(v: Any, bad: Callable[[str], ConfigError]) -> dict[str, str]:
     for role, topic in v.items():
         if role not in _ROLES:
             raise bad(f"unknown role {role!r}; roles: {', '.join(sorted(_ROLES))}")
-        _topic(topic, lambda why, role=role: bad(f"{role}: {why}"))
+        _topic(topic, _prefixed(bad, str(role)))
     return dict(v)
 
 
@@ -231,6 +247,7 @@ _CHECKS: dict[str, Callable[[Any, Callable[[str], ConfigError]], Any]] = {
     "calib": _file(True),
     "every": _count,
     "detector": _choice(_DETECTORS),
+    "device": _device,
     "imgsz": _size,
     "fast_imgsz": _size,
     "full_every": _count,
@@ -242,6 +259,7 @@ _CHECKS: dict[str, Callable[[Any, Callable[[str], ConfigError]], Any]] = {
     "costmap_topic": _topic,
     "people_topic": _topic,
     "rerun": _file(False),
+    "rerun_depth": _choice(("reduced", "full")),
 }
 
 #: The option names (params file keys, ROS parameters; flags with ``-`` for ``_``).

@@ -32,6 +32,27 @@ def _queue(goal: tuple[float, float], direction_deg: float, n: int) -> tuple[np.
     return np.asarray(goal, dtype=float), np.asarray(goal) + s[:, None] * u + lateral[:, None] * v
 
 
+def _arc_queue(
+    goal: tuple[float, float], direction_deg: float, n: int, spacing: float, drift: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """n people ``spacing`` apart along an arc leaving ``goal`` towards ``direction`` that
+    drifts ``drift`` sideways 10 m along (0: a straight, evenly spaced queue)."""
+    a = np.deg2rad(direction_deg)
+    u = np.array([np.cos(a), np.sin(a)])
+    v = np.array([-u[1], u[0]])
+    s = spacing * np.arange(1, n + 1)
+    if drift == 0:
+        along, side = s, np.zeros(n)
+    else:
+        radius = (100.0 + drift**2) / (2.0 * abs(drift))
+        along, side = (
+            radius * np.sin(s / radius),
+            np.sign(drift) * radius * (1 - np.cos(s / radius)),
+        )
+    g = np.asarray(goal, dtype=float)
+    return g, g + along[:, None] * u + side[:, None] * v
+
+
 def _group(center: tuple[float, float], n: int, radius: float, phase: float) -> np.ndarray:
     ang = phase + 2 * np.pi * np.arange(n) / n
     return np.asarray(center) + radius * np.stack([np.cos(ang), np.sin(ang)], axis=1)
@@ -45,6 +66,20 @@ def _scenes() -> dict[str, tuple[str, Scene]]:
         ("queue_back", "queue approached from the back", (9.0, 1.0), 180.0),
     ):
         g, people = _queue(goal, direction, 6)
+        out[key] = (title, Scene(people, g, tuple(range(len(people)))))
+    for key, title, goal, direction, n, spacing, drift in (
+        ("queue_sparse", "a sparse queue: people 2.7 m apart", (-8.0, 4.0), 0.0, 4, 2.7, 0.0),
+        (
+            "queue_curved",
+            "a queue curving along a counter (2.5 m over 10 m)",
+            (-2.0, 6.0),
+            -20.0,
+            10,
+            1.1,
+            -2.5,
+        ),
+    ):
+        g, people = _arc_queue(goal, direction, n, spacing, drift)
         out[key] = (title, Scene(people, g, tuple(range(len(people)))))
     groups = [
         _group((3.5, 0.5), 4, 0.8, 0.3),
@@ -88,8 +123,13 @@ def sample_recording(ros1: bool = False) -> Path:
     return path
 
 
-def run_demo(out_dir: Path) -> list[Path]:
-    """Replay the sample recording and draw it; draw the hand-placed scenes. Prints where."""
+def run_demo(out_dir: Path, *, device: str = "cpu") -> list[Path]:
+    """Replay the sample recording and draw it; draw the hand-placed scenes. Prints where.
+
+    Args:
+        out_dir: the output folder.
+        device: where the detector runs (``cpu``, ``cuda``, ``cuda:N``, ``auto``).
+    """
     from socialnav.pipeline import FrameResult, replay_recording
     from socialnav.replay import format_summary, make_detector
     from socialnav.viz import RerunSink
@@ -113,7 +153,7 @@ def run_demo(out_dir: Path) -> list[Path]:
 
     try:
         summary = replay_recording(
-            [bag], out_dir / "replay", make_detector(), model, force=True, sink=sink
+            [bag], out_dir / "replay", make_detector(device=device), model, force=True, sink=sink
         )
     finally:
         rerun.close()

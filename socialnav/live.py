@@ -236,7 +236,7 @@ def run_live(
         try:
             calibration = calibration_file(cfg)
             detector = make_detector(
-                cfg.detector, cfg.imgsz, cfg.conf, cfg.fast_imgsz, cfg.full_every
+                cfg.detector, cfg.imgsz, cfg.conf, cfg.fast_imgsz, cfg.full_every, device=cfg.device
             )
             model = load_model(cfg.model)
         except (ReplayError, ModelError, PerceptionError, ValueError, OSError) as err:
@@ -268,12 +268,13 @@ def run_live(
         )
         sinks.append(_Publish(mw, cfg))
         if cfg.rerun is not None:
-            from socialnav.viz import RerunSink
+            from socialnav.viz import DEPTH_MODES, RerunSink
 
+            depth = DEPTH_MODES[cfg.rerun_depth]
             if cfg.rerun_viewer:
-                rerun = RerunSink(None, node_name, url=cfg.rerun)
+                rerun = RerunSink(None, node_name, url=cfg.rerun, **depth)
             else:
-                rerun = RerunSink(Path(cfg.rerun), node_name)
+                rerun = RerunSink(Path(cfg.rerun), node_name, **depth)
             sinks.append(rerun)
         sinks.append(_Status(mw, sync, proc))
         # subscribe last, once everything is ready: a frame that waited for a slow start
@@ -289,7 +290,8 @@ def run_live(
             f"{proc.world}" + ("" if calibration is not None else ", camera placed by TF") + ")"
         )
         source = _LiveSource(sync, mw, topics, stop)
-        run_frames(source, proc, sinks, max_frames=max_frames, source_stage="wait")
+        # pipeline.FrameSource declares time_jumps a settable attribute; only read, a property here
+        run_frames(source, proc, sinks, max_frames=max_frames, source_stage="wait")  # type: ignore[arg-type]
         time.sleep(0.3)  # let the publishers send the last maps
     finally:
         if rerun is not None:

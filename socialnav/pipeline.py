@@ -72,7 +72,7 @@ class Stages:
     """Seconds spent per pipeline stage."""
 
     def __init__(self) -> None:
-        self.seconds: Counter[str] = Counter()
+        self.seconds: dict[str, float] = dict.fromkeys(STAGES, 0.0)
 
     @contextmanager
     def __call__(self, name: str) -> Iterator[None]:
@@ -80,7 +80,7 @@ class Stages:
         try:
             yield
         finally:
-            self.seconds[name] += time.perf_counter() - t0
+            self.seconds[name] = self.seconds.get(name, 0.0) + time.perf_counter() - t0
 
 
 @dataclass(frozen=True)
@@ -456,13 +456,18 @@ def replay_recording(
                 OutputBag(tmp / "bag", inputs=tuple(paths)) as bag,
                 open(tmp / "tracks.jsonl", "w") as tracks_file,
             ):
-                sinks = [BagSink(bag), TracksSink(tracks_file, proc.world), count]
+                sinks: list[Sink] = [BagSink(bag), TracksSink(tracks_file, proc.world), count]
                 run_frames(rec, proc, [*sinks, *([sink] if sink else [])], max_frames=max_frames)
                 bar.close()
                 skipped = Counter(rec.skipped)
+                duration = rec.duration_s
+            if rec.pairing_note and not quiet:  # colour and depth never within the tolerance
+                proc.log(f"warning: {name}: {rec.pairing_note}")
         summary = {
             "recording": [str(p) for p in paths],
+            **({"recovered": rec.recovery.as_dict()} if rec.recovery else {}),
             **proc.summary(skipped, time.perf_counter() - t_start),
+            "duration_s": None if duration is None else round(duration, 3),
         }
         (tmp / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
     except BaseException:

@@ -1,18 +1,41 @@
-"""``socialnav replay``: one or several recordings, optionally in parallel processes."""
+"""``socialnav replay``: recordings and folders of recordings, in processes or on a Ray cluster.
+
+Each PATH is a recording (a ROS 1 ``.bag`` file, a ROS 2 bag folder, a ROS 1 recording split by
+``rosbag record --split`` into ``NAME_0.bag, NAME_1.bag, …``) or a folder searched recursively
+for recordings. Outputs mirror the input tree under ``--out``: one recording given alone writes
+into ``--out`` itself; a folder's recordings go to ``OUT/<path inside the folder>/``; with several
+PATHs each goes under its own name. A recording whose outputs are complete (its ``summary.json``
+is there; outputs are published atomically) is skipped on a re-run unless ``force``. One that
+fails does not stop the others; at the end a table on the terminal and ``OUT/index.json`` list
+every recording with its status.
+"""
 
 from __future__ import annotations
 
 import json
+import re
 import sys
-from concurrent.futures import ProcessPoolExecutor
-from dataclasses import dataclass
+from collections.abc import Callable, Iterable, Iterator, Sequence
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 from bags.errors import BagError
 from socialnav.config import FULL_EVERY, Config
 
-__all__ = ["format_summary", "make_detector", "run_replays"]
+__all__ = [
+    "Found",
+    "ReplayWorker",
+    "find_recordings",
+    "format_summary",
+    "format_table",
+    "make_detector",
+    "run_replays",
+]
+
+_SPLIT = re.compile(r"^(?P<stem>.+)_(?P<index>\d+)\.bag$")
+_ROS2_FILES = ("*.mcap", "*.db3")
 
 
 def make_detector(
@@ -21,75 +44,298 @@ def make_detector(
     conf: float = 0.25,
     fast_imgsz: int = 320,
     full_every: int = FULL_EVERY,
+    *,
+    device: str = "cpu",
 ) -> Any:
-    """The person detector for ``backend`` (``auto``: the fastest one installed); with
+    """The person detector for ``backend`` (``auto``: the fastest one installed for ``device``)
+    on ``device`` (``cpu``, ``cuda``, ``cuda:N``; ``auto``: a CUDA GPU when there is one); with
     ``full_every`` > 1 it runs ``imgsz`` every ``full_every`` frames and ``fast_imgsz`` between."""
     from perception.backends import make_backend
 
     return make_backend(
-        backend, imgsz=imgsz, conf=conf, fast_imgsz=fast_imgsz, full_every=full_every
+        backend,
+        imgsz=imgsz,
+        conf=conf,
+        fast_imgsz=fast_imgsz,
+        full_every=full_every,
+        device=device,
     )
 
 
-def _rrd_path(rerun: Path, bag: Path, several: bool) -> Path:
-    """``FILE.rrd`` for one recording; ``FILE-<name>.rrd`` each with several; a folder: inside."""
+# --------------------------------------------------------------------------- finding recordings
+
+
+@dataclass(frozen=True)
+class Found:
+    """One recording to replay.
+
+    Attributes:
+        parts: the files or folder it is made of (several for a split ROS 1 recording).
+        rel: its output folder relative to ``--out`` (``.``: ``--out`` itself).
+    """
+
+    parts: tuple[Path, ...]
+    rel: Path
+
+    @property
+    def name(self) -> str:
+        """How the tables name it: its path inside the searched folder, or its own name."""
+        return self.parts[0].name if self.rel == Path(".") else self.rel.as_posix()
+
+
+def _is_ros2_folder(path: Path) -> bool:
+    """A ROS 2 bag folder: its metadata, or (cut short before rosbag2 wrote it) storage files."""
+    return (path / "metadata.yaml").is_file() or any(
+        f.is_file() for pattern in _ROS2_FILES for f in path.glob(pattern)
+    )
+
+
+def _bag_files(files: list[Path]) -> list[tuple[str, tuple[Path, ...]]]:
+    """ROS 1 recordings among ``files`` of one folder: (name, parts); ``NAME_0.bag``,
+    ``NAME_1.bag``, … with consecutive indices from 0 are one recording named ``NAME``."""
+    split: dict[str, dict[int, Path]] = {}
+    for f in files:
+        m = _SPLIT.match(f.name)
+        if m:
+            split.setdefault(m["stem"], {})[int(m["index"])] = f
+    grouped = {
+        stem: parts
+        for stem, parts in split.items()
+        if len(parts) > 1 and sorted(parts) == list(range(len(parts)))
+    }
+    taken = {p for parts in grouped.values() for p in parts.values()}
+    out: list[tuple[str, tuple[Path, ...]]] = [(f.name, (f,)) for f in files if f not in taken]
+    out += [(stem, tuple(parts[i] for i in sorted(parts))) for stem, parts in grouped.items()]
+    return sorted(out)
+
+
+def _search(folder: Path, rel: Path, exclude: Path | None) -> Iterator[Found]:
+    entries = sorted(folder.iterdir())
+    bags = [e for e in entries if e.is_file() and e.suffix == ".bag"]
+    for name, parts in _bag_files(bags):
+        yield Found(parts, rel / name)
+    for sub in entries:
+        if not sub.is_dir() or sub.name.startswith("."):
+            continue
+        if exclude is not None and sub.resolve() == exclude:
+            continue
+        if _is_ros2_folder(sub):
+            yield Found((sub,), rel / sub.name)
+        else:
+            yield from _search(sub, rel / sub.name, exclude)
+
+
+def find_recordings(paths: Sequence[Path], exclude: Path | None = None) -> list[Found]:
+    """The recordings named or found under ``paths``, each with its output folder.
+
+    Args:
+        paths: recordings or folders to search.
+        exclude: a folder not to search (the output folder, when it lies inside an input one).
+
+    Raises:
+        ValueError: a path that does not exist, is no recording, holds none, or two recordings
+            that would write the same output folder.
+    """
+    exclude = exclude.resolve() if exclude is not None else None
+    several = len(paths) > 1
+    found: list[Found] = []
+    for p in paths:
+        p = Path(p)
+        if not p.exists():
+            msg = f"recording not found: {p}"
+            raise ValueError(msg)
+        if p.is_file():
+            if p.suffix != ".bag":
+                msg = f"{p} is neither a ROS 1 .bag file nor a ROS 2 bag folder"
+                raise ValueError(msg)
+            found.append(Found((p,), Path(p.name) if several else Path(".")))
+        elif _is_ros2_folder(p):
+            found.append(Found((p,), Path(p.name) if several else Path(".")))
+        else:
+            inside = list(_search(p, Path(p.name) if several else Path(), exclude))
+            if not inside:
+                msg = (
+                    f"{p} is neither a ROS 1 .bag file nor a ROS 2 bag folder, and holds none "
+                    "(searched for .bag files and folders with metadata.yaml, .mcap or .db3)"
+                )
+                raise ValueError(msg)
+            found.extend(inside)
+    seen: dict[Path, Found] = {}
+    for f in found:
+        if f.rel in seen:
+            a, b = seen[f.rel].parts[0], f.parts[0]
+            msg = f"{a} and {b} would both write {f.rel}; replay them into different --out folders"
+            raise ValueError(msg)
+        seen[f.rel] = f
+    return found
+
+
+# --------------------------------------------------------------------------- one recording
+
+
+def _rrd_path(rerun: Path, found: Found, several: bool) -> Path:
+    """``FILE.rrd`` for one recording; ``FILE-<name>.rrd`` each with several; a folder: inside
+    it, ``<name>.rrd`` mirroring the recordings' output folders."""
     if rerun.suffix != ".rrd":
-        return rerun / f"{bag.name}.rrd"
-    return rerun.with_name(f"{rerun.stem}-{bag.name}.rrd") if several else rerun
+        return rerun / f"{found.name}.rrd"
+    return rerun.with_name(f"{rerun.stem}-{found.name.replace('/', '-')}.rrd") if several else rerun
 
 
 @dataclass(frozen=True)
 class _Job:
-    """One recording's replay (picklable, for worker processes)."""
+    """One recording's replay (picklable, for worker processes and Ray actors)."""
 
-    bag: Path
+    found: Found
     out: Path
-    cfg: Config
     force: bool
-    rerun: str | None  # a file or folder, or a viewer's address
     several: bool
 
 
-def _one(job: _Job, progress: bool, quiet: bool) -> dict[str, Any]:
-    from costmap.model import load_model
-    from socialnav.pipeline import ReplayError, replay_recording
+@dataclass
+class ReplayWorker:
+    """Replays recordings with one detector and one model, loaded on first use and kept: one per
+    process, or one per Ray actor."""
 
-    cfg, bag = job.cfg, job.bag
-    sink = None
-    rrd = None
-    try:
-        detector = make_detector(cfg.detector, cfg.imgsz, cfg.conf, cfg.fast_imgsz, cfg.full_every)
-        model = load_model(cfg.model)
-        if job.rerun is not None:
-            from socialnav.viz import RerunSink
+    cfg: Config
+    progress: bool = False
+    quiet: bool = True
+    _loaded: tuple[Any, Any] | None = field(default=None, repr=False)
 
-            if "://" in job.rerun:
-                sink = RerunSink(None, bag.name, url=job.rerun)
-            else:
-                rrd = _rrd_path(Path(job.rerun), bag, job.several)
-                sink = RerunSink(rrd, bag.name)
-        summary = replay_recording(
-            [bag],
-            job.out,
-            detector,
-            model,
-            cfg,
-            force=job.force,
-            progress=progress,
-            quiet=quiet,
-            sink=sink,
+    def _load(self) -> tuple[Any, Any]:
+        if self._loaded is None:
+            from costmap.model import load_model
+
+            cfg = self.cfg
+            detector = make_detector(
+                cfg.detector, cfg.imgsz, cfg.conf, cfg.fast_imgsz, cfg.full_every, device=cfg.device
+            )
+            self._loaded = (detector, load_model(cfg.model))
+        return self._loaded
+
+    def replay(self, job: _Job) -> dict[str, Any]:
+        """The recording's summary, with ``output`` (and ``rerun``); ``error`` when it failed."""
+        from socialnav.pipeline import ReplayError, replay_recording
+
+        cfg, found = self.cfg, job.found
+        sink = None
+        rrd = None
+        try:
+            detector, model = self._load()
+            if cfg.rerun is not None:
+                from socialnav.viz import DEPTH_MODES, RerunSink
+
+                depth = DEPTH_MODES[cfg.rerun_depth]
+                if "://" in cfg.rerun:
+                    sink = RerunSink(None, found.name, url=cfg.rerun, **depth)
+                else:
+                    rrd = _rrd_path(Path(cfg.rerun), found, job.several)
+                    rrd.parent.mkdir(parents=True, exist_ok=True)
+                    sink = RerunSink(rrd, found.name, **depth)
+            job.out.parent.mkdir(parents=True, exist_ok=True)
+            summary = replay_recording(
+                list(found.parts),
+                job.out,
+                detector,
+                model,
+                cfg,
+                force=job.force,
+                progress=self.progress,
+                quiet=self.quiet,
+                sink=sink,
+            )
+        except (BagError, ReplayError, ValueError, OSError) as err:
+            return {"recording": [str(p) for p in found.parts], "error": str(err)}
+        finally:
+            if sink is not None:
+                sink.close()
+        summary["output"] = str(job.out)
+        if rrd is not None:
+            summary["rerun"] = str(rrd)
+        elif cfg.rerun is not None:
+            summary["rerun"] = cfg.rerun
+        return summary
+
+
+_WORKER: ReplayWorker | None = None
+
+
+def _init_process(cfg: Config) -> None:
+    global _WORKER
+    _WORKER = ReplayWorker(cfg)
+
+
+def _in_process(job: _Job) -> dict[str, Any]:
+    assert _WORKER is not None
+    return _WORKER.replay(job)
+
+
+# --------------------------------------------------------------------------- the table
+
+
+def _row(found: Found, out: Path, summary: dict[str, Any], status: str) -> dict[str, Any]:
+    row: dict[str, Any] = {
+        "recording": found.name,
+        "parts": [str(p) for p in found.parts],
+        "output": str(out),
+        "status": status,
+    }
+    if "error" in summary:
+        row["error"] = summary["error"]
+        return row
+    row.update(
+        duration_s=summary.get("duration_s"),
+        frames=summary["frames"]["processed"],
+        frames_read=summary["frames"]["read"],
+        people=summary["tracks"],
+        fps=summary["fps"],
+    )
+    if summary.get("recovered"):
+        row["recovered"] = summary["recovered"]
+    for k in ("rerun", "written_by"):
+        if summary.get(k):
+            row[k] = summary[k]
+    return row
+
+
+def _status(summary: dict[str, Any]) -> str:
+    if "error" in summary:
+        return "failed"
+    return "recovered" if summary.get("recovered") else "ok"
+
+
+def format_table(rows: Sequence[dict[str, Any]]) -> str:
+    """Recording, duration, frames processed, people tracked, fps, status (or error)."""
+    head = ["recording", "duration s", "frames", "people", "fps", "status"]
+    lines = [head]
+    for r in rows:
+        dur = r.get("duration_s")
+        status = r["status"]
+        if "error" in r:
+            status = f"failed: {r['error']}"
+        elif "recovered" in r:
+            rec = r["recovered"]
+            if isinstance(rec, dict) and rec.get("reason"):
+                status = f"recovered ({rec['reason']})"
+        lines.append(
+            [
+                r["recording"],
+                "-" if dur is None else f"{dur:.1f}",
+                str(r.get("frames", "-")),
+                str(r.get("people", "-")),
+                "-" if r.get("fps") is None else f"{r['fps']:.1f}",
+                status,
+            ]
         )
-    except (BagError, ReplayError, ValueError, OSError) as err:
-        return {"recording": [str(bag)], "error": str(err)}
-    finally:
-        if sink is not None:
-            sink.close()
-    summary["output"] = str(job.out)
-    if rrd is not None:
-        summary["rerun"] = str(rrd)
-    elif job.rerun is not None:
-        summary["rerun"] = job.rerun
-    return summary
+    widths = [max(len(x[i]) for x in lines) for i in range(len(head) - 1)]
+    text = [
+        "  ".join(
+            [c.ljust(w) if i == 0 else c.rjust(w) for i, (c, w) in enumerate(zip(x, widths))]
+            + [x[-1]]
+        )
+        for x in lines
+    ]
+    text.insert(1, "-" * max(len(t) for t in text[:1]))
+    return "\n".join(text)
 
 
 def format_summary(s: dict[str, Any]) -> str:
@@ -108,35 +354,101 @@ def format_summary(s: dict[str, Any]) -> str:
     ]
     if s.get("skipped"):
         lines.append("  skipped: " + "; ".join(f"{k}: {v}" for k, v in s["skipped"].items()))
+    if s.get("recovered"):
+        lines.append(f"  recovered: {s['recovered']}")
     if s.get("rerun"):
         lines.append(f"  rerun: {s['rerun']} (open with: rerun {s['rerun']})")
     return "\n".join(lines)
 
 
+# --------------------------------------------------------------------------- many recordings
+
+
+Runner = Callable[[list[_Job], Config], Iterable[tuple[_Job, dict[str, Any]]]]
+
+
+def _run_local(jobs: int) -> Runner:
+    def run(work: list[_Job], cfg: Config) -> Iterable[tuple[_Job, dict[str, Any]]]:
+        if jobs > 1 and len(work) > 1:
+            with ProcessPoolExecutor(jobs, initializer=_init_process, initargs=(cfg,)) as pool:
+                futures = {pool.submit(_in_process, j): j for j in work}
+                for fut in as_completed(futures):
+                    yield futures[fut], fut.result()
+        else:
+            worker = ReplayWorker(cfg, progress=True, quiet=False)
+            for j in work:
+                yield j, worker.replay(j)
+
+    return run
+
+
 def run_replays(
-    bags: list[Path], out: Path, cfg: Config = Config(), *, force: bool = False, jobs: int = 1
+    paths: Sequence[Path],
+    out: Path,
+    cfg: Config = Config(),
+    *,
+    force: bool = False,
+    jobs: int = 1,
+    runner: Runner | None = None,
+    progress: bool = True,
 ) -> list[dict[str, Any]]:
-    """Replay each recording into ``out`` (one) or ``out/<name>/`` (several), with the rerun
-    recording ``cfg.rerun`` names (a file, a folder, or a viewer's address)."""
-    names = [b.name for b in bags]
-    if len(set(names)) != len(names):
-        msg = "two recordings have the same name; replay them into different --out folders"
-        raise ValueError(msg)
-    several = len(bags) > 1
-    outs = [out] if not several else [out / b.name for b in bags]
+    """Replay every recording named or found under ``paths`` into ``out``; one row each.
+
+    Rows (also written to ``out/index.json`` unless a single recording was given) hold the
+    recording's name and parts, its output folder, ``status`` (ok, recovered, failed, done
+    before) and, but for failures, duration, frames processed, people tracked and fps; failures
+    carry ``error``. ``runner`` runs the jobs elsewhere (``socialnav.cluster.ray_runner``).
+
+    Raises:
+        ValueError: see ``find_recordings``.
+    """
+    from tqdm import tqdm
+
+    out = Path(out)
+    found = find_recordings(paths, exclude=out)
+    several = len(found) > 1 or found[0].rel != Path(".")
+    rows: dict[Path, dict[str, Any]] = {}
+    work: list[_Job] = []
+    for f in found:
+        dest = out / f.rel
+        done = dest / "summary.json"
+        if not force and done.is_file():
+            rows[f.rel] = _row(f, dest, json.loads(done.read_text()), "done before")
+        else:
+            work.append(_Job(f, dest, force, several))
     if several:
         out.mkdir(parents=True, exist_ok=True)
-    work = [_Job(b, o, cfg, force, cfg.rerun, several) for b, o in zip(bags, outs)]
-    if jobs > 1 and several:
-        with ProcessPoolExecutor(max_workers=jobs) as pool:
-            summaries = list(pool.map(_one, work, [False] * len(work), [True] * len(work)))
-    else:
-        summaries = [_one(j, True, False) for j in work]
-    for s in summaries:
-        print(format_summary(s))
+    total_frames = 0
+    bar = tqdm(
+        total=len(found),
+        initial=len(rows),
+        desc="recordings",
+        unit="rec",
+        disable=not progress or not several,
+        position=0,
+    )
+    run = runner or _run_local(jobs)
+    for job, summary in run(work, cfg):
+        rows[job.found.rel] = _row(job.found, job.out, summary, _status(summary))
+        if "error" not in summary:
+            total_frames += summary["frames"]["processed"]
+            if not several:
+                print(format_summary(summary))
+        bar.update(1)
+        bar.set_postfix(frames=total_frames, failed=sum("error" in r for r in rows.values()))
+    bar.close()
+    ordered = [rows[f.rel] for f in found]
     if several:
-        (out / "summary.json").write_text(json.dumps(summaries, indent=2) + "\n")
-    failed = [s for s in summaries if "error" in s]
-    if failed:
-        print(f"socialnav: error: {len(failed)} of {len(bags)} recordings failed", file=sys.stderr)
-    return summaries
+        print(format_table(ordered))
+        tmp = out / "index.json.tmp"
+        tmp.write_text(json.dumps(ordered, indent=2) + "\n")
+        tmp.replace(out / "index.json")
+        print(f"index: {out / 'index.json'}")
+    elif ordered[0]["status"] == "done before":
+        print(f"{found[0].name}: done before, outputs in {out} (pass --force to replay it again)")
+    failed = [r for r in ordered if r["status"] == "failed"]
+    for r in failed if not several else []:
+        print(f"{r['recording']}: error: {r['error']}", file=sys.stderr)
+    if failed and several:
+        print(f"socialnav: error: {len(failed)} of {len(found)} recordings failed", file=sys.stderr)
+    return ordered

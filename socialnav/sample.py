@@ -45,7 +45,10 @@ def cut_out(rgb: np.ndarray, box: np.ndarray, iterations: int = 5) -> Sprite:
         cv2.GC_FGD
     )
     bgd, fgd = np.zeros((1, 65)), np.zeros((1, 65))
-    cv2.grabCut(rgb[..., ::-1].copy(), mask, None, bgd, fgd, iterations, cv2.GC_INIT_WITH_MASK)
+    # the rect is unused when the mask initialises the cut
+    cv2.grabCut(
+        rgb[..., ::-1].copy(), mask, (0, 0, 0, 0), bgd, fgd, iterations, cv2.GC_INIT_WITH_MASK
+    )
     person = (mask == cv2.GC_FGD) | (mask == cv2.GC_PR_FGD)
     # keep the largest connected blob, fill its holes a little
     n, lab, stats, _ = cv2.connectedComponentsWithStats(person.astype(np.uint8), connectivity=8)
@@ -62,7 +65,12 @@ def cut_out(rgb: np.ndarray, box: np.ndarray, iterations: int = 5) -> Sprite:
 
 def person_sprites(detector: Detector | None = None, min_score: float = 0.5) -> list[Sprite]:
     """Full-body persons of ``bus.jpg`` (boxes not touching the left or right border)."""
-    rgb = cv2.cvtColor(cv2.imread(str(asset_path("bus.jpg"))), cv2.COLOR_BGR2RGB)
+    path = asset_path("bus.jpg")
+    bgr = cv2.imread(str(path))
+    if bgr is None:
+        msg = f"{path} is not a readable image"
+        raise FileNotFoundError(msg)
+    rgb = cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB)
     det = (detector or UltralyticsDetector()).detect(rgb)
     w = rgb.shape[1]
     sprites = []

@@ -1,20 +1,29 @@
-"""rerun visual debugging: everything the pipeline knows, on the ``ros_time`` timeline.
+"""rerun visual debugging: what the robot saw, whom it tracks, what map it published and where
+it would go, on the ``ros_time`` timeline.
 
-Entities (world frame = the pipeline's world frame):
+Entities (``world``: the pipeline's world frame, z up):
 
-- ``world/robot`` (Transform3D), ``world/camera`` (Transform3D + Pinhole) with ``image``,
-  ``depth`` and ``detections`` (YOLO boxes with scores);
-- ``world/scan`` (lidar points), ``world/tracks`` (seen tracks with ids and 2-σ covariance
-  ellipsoids), ``world/memories`` (remembered people, drawn grey), ``world/goal``,
-  ``world/costmap`` (the social cost map on the floor, RViz costmap colours),
-  ``world/path`` (the path planned with the social map);
-- ``costmap`` (the same map as a 2-D image, for the 2-D view).
+- ``world/robot`` (Transform3D: position and heading) with ``footprint`` (the base's outline
+  and an arrow along its heading, drawn once);
+- ``world/camera`` (Transform3D: the optical frame) with ``image`` (Pinhole + the colour image
+  as JPEG) and its ``boxes`` (detections labelled with the id of the track they fed, or their
+  score when they fed none), and ``depth`` (Pinhole + depth image, by default at 1/4 of the
+  resolution on every 2nd frame; in 3-D it is the depth point cloud);
+- ``world/scan`` (lidar points), ``world/tracks`` and ``world/memories`` (2-σ covariance
+  ellipses on the floor; ``…/body``: a standing cylinder per person, labelled with its id;
+  memories grey, tentative tracks yellow), ``world/goal``, ``world/costmap`` (the published
+  social cost map on the floor), ``world/path`` (the path planned with it);
+- ``map/…``: the same moment from above in 2-D, in the cost map's cells (pixel = cell, +y up):
+  ``map/cost`` (the cost map, hover for a cell's value), ``map/people`` (with ids),
+  ``map/goal``, ``map/robot`` and ``map/path`` (planned with the social map), as
+  ``docs/replay.png`` draws them.
 
 The algorithms never call rerun: the pipeline hands ``FrameResult``s to ``RerunSink``.
 """
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 from typing import Any
 
@@ -22,11 +31,45 @@ import numpy as np
 
 from socialnav.pipeline import FrameResult
 
-__all__ = ["RerunSink", "blueprint"]
+__all__ = ["DEPTH_EVERY", "DEPTH_MODES", "DEPTH_SCALE", "RerunSink", "blueprint"]
+
+#: Depth is logged on every this many frames by default (the image stays shown in between).
+DEPTH_EVERY = 2
+#: ... at 1/this of the camera's resolution (nearest pixel: no mixed depths at edges). Full
+#: depth (``depth_every=1, depth_scale=1``) is ≈0.5 MB a frame, 5 MB/s at 10 Hz.
+DEPTH_SCALE = 4
+#: The ``rerun_depth`` settings as ``RerunSink`` keyword arguments.
+DEPTH_MODES: dict[str, dict[str, int]] = {
+    "reduced": {"depth_every": DEPTH_EVERY, "depth_scale": DEPTH_SCALE},
+    "full": {"depth_every": 1, "depth_scale": 1},
+}
+#: JPEG quality of the colour image.
+JPEG_QUALITY = 80
+#: Radius of the robot's base drawn as its footprint (TIAGo: 54 cm across) [m].
+FOOTPRINT_RADIUS = 0.27
+#: Depth colours span this range [m].
+DEPTH_RANGE_M = (0.4, 10.0)
+
+_FILE_FLUSH_S = 4.0  # a recording's rows are batched for this long at most [s] ...
+_FILE_FLUSH_BYTES = 4 << 20  # ... or this many bytes
 
 _SEEN = (40, 160, 255)
 _MEMORY = (150, 150, 150)
 _TENTATIVE = (255, 200, 0)
+_UNMATCHED = (255, 80, 80)
+_ROBOT = (31, 119, 180)
+_GOAL = (230, 0, 230)
+_PATH = (44, 160, 44)
+_PERSON_HEIGHT = 1.7  # drawn body [m]
+_BODY_RADIUS = 0.22  # drawn body [m]
+
+_LEGEND = """\
+**camera**: boxes with the id of the track they update (a score: none).
+**3-D**: lidar red; people blue (tentative yellow, remembered grey) with ids; depth dots;
+robot footprint blue; social cost map on the floor; goal magenta; planned path green.
+**map**, from above (robot at the centre, +y up, 24 m): social cost light → dark (hover a
+cell for its value), people with ids, goal, robot, path planned with the map.
+"""
 
 
 def _rr() -> Any:
@@ -38,33 +81,105 @@ def _rr() -> Any:
     return rr
 
 
-def blueprint() -> Any:
-    """The layout the viewer opens with: 3-D scene, camera, and the cost map in 2-D."""
+def blueprint(grid_cells: int = 120) -> Any:
+    """The layout the viewer opens with: camera and depth (left), the 3-D scene from above and
+    behind the robot (middle), the map from above and the legend (right).
+
+    Args:
+        grid_cells: cells per side of the cost map (the 2-D map's bounds).
+    """
     import rerun.blueprint as rrb
 
+    white = rrb.Background(kind=rrb.BackgroundKind.SolidColor, color=(255, 255, 255))
     return rrb.Blueprint(
         rrb.Horizontal(
-            rrb.Spatial3DView(name="scene", origin="world"),
             rrb.Vertical(
-                rrb.Spatial2DView(name="camera", origin="world/camera"),
-                rrb.Spatial2DView(name="social cost map", origin="costmap"),
+                rrb.Spatial2DView(
+                    name="camera: detections, track ids",
+                    origin="world/camera/image",
+                ),
+                rrb.Spatial2DView(name="depth", origin="world/camera/depth"),
             ),
-            column_shares=[3, 2],
+            rrb.Spatial3DView(
+                name="3-D: lidar, people, footprint, social cost map",
+                origin="world/robot",
+                contents="/world/**",
+                # in the robot's frame: the eye stays 5 m behind and 4 m above it
+                eye_controls=rrb.EyeControls3D(
+                    position=(-5.0, 0.0, 4.0), look_target=(3.0, 0.0, 0.0), eye_up=(0.0, 0.0, 1.0)
+                ),
+            ),
+            rrb.Vertical(
+                rrb.Spatial2DView(
+                    name="map from above: social cost, people, goal, robot, paths",
+                    origin="map",
+                    background=white,
+                    visual_bounds=rrb.VisualBounds2D(
+                        x_range=(0.0, float(grid_cells)), y_range=(0.0, float(grid_cells))
+                    ),
+                ),
+                rrb.TextDocumentView(name="legend", origin="legend"),
+                row_shares=[3.3, 1],
+            ),
+            column_shares=[2.8, 3.8, 3.4],
         ),
-        collapse_panels=True,
+        rrb.BlueprintPanel(state="hidden"),
+        rrb.SelectionPanel(state="hidden"),
+        rrb.TimePanel(state="collapsed", timeline="ros_time"),
     )
 
 
-def _cost_colours(cost: np.ndarray) -> np.ndarray:
-    """RViz costmap-like colours (n, 4) uint8: blue (low) → red (high), purple for obstacles."""
-    c = np.clip(np.asarray(cost, dtype=np.float64), 0.0, 1.0)
-    rgba = np.column_stack([255 * c, 40 * np.ones_like(c), 255 * (1 - c), 90 + 150 * c])
-    rgba[c >= 0.5] = [180, 0, 200, 230]
-    return rgba.astype(np.uint8)
+def _magma_r(n: int) -> np.ndarray:
+    """(n, 3) uint8 colours of matplotlib's ``magma_r`` (the README figure's), light to dark."""
+    from matplotlib import colormaps
+
+    return (colormaps["magma_r"](np.linspace(0.0, 1.0, n))[:, :3] * 255).round().astype(np.uint8)
+
+
+def _circle(radius: float, n: int = 33) -> np.ndarray:
+    a = np.linspace(0.0, 2 * np.pi, n)
+    return radius * np.column_stack([np.cos(a), np.sin(a)])
+
+
+def _heading(r: FrameResult) -> float:
+    """The robot's heading [rad]: the camera's optical axis on the floor (TIAGo's head faces
+    forward unless it pans)."""
+    z = r.world_from_camera.rotation[:, 2]
+    return float(math.atan2(z[1], z[0])) if math.hypot(z[0], z[1]) > 1e-6 else 0.0
+
+
+def _box_tracks(r: FrameResult) -> list[int | None]:
+    """For each detection box, the id of the track its observation updated (None: none).
+
+    Tracks updated this frame are paired with this frame's observations by distance (the
+    tracker does not report its assignment); a box is an observation's by its coordinates.
+    """
+    from scipy.optimize import linear_sum_assignment
+
+    stamp = r.frame.rgbd.stamp_ns
+    out: list[int | None] = [None] * len(r.detections)
+    seen = [t for t in r.tracks if t.last_seen_ns == stamp]
+    if not seen or not r.observations or not len(r.detections):
+        return out
+    obs_xy = np.array([o.xy for o in r.observations])
+    trk_xy = np.array([t.xy for t in seen])
+    d = np.linalg.norm(obs_xy[:, None] - trk_xy[None], axis=2)
+    rows, cols = linear_sum_assignment(d)
+    boxes = r.detections.boxes
+    for i, j in zip(rows, cols):
+        if d[i, j] > 1.0:  # no track moved a metre towards its observation
+            continue
+        k = np.flatnonzero(np.all(np.abs(boxes - r.observations[i].box_xyxy) < 0.5, axis=1))
+        if len(k):
+            out[int(k[0])] = seen[j].id
+    return out
 
 
 class RerunSink:
     """Logs each ``FrameResult`` into a rerun recording saved to ``path`` (or a live viewer).
+
+    The default keeps a recording small: the colour image as JPEG, depth at reduced resolution
+    and rate (the 24 s sample: 17.7 MB, 0.74 MB/s, an hour ≈2.7 GB; with full depth ≈5 MB/s).
 
     Args:
         path: the ``.rrd`` file to write; None to stream only.
@@ -72,6 +187,14 @@ class RerunSink:
         spawn: start a viewer and stream to it.
         url: a running viewer to stream to (``rerun+http://HOST:9876/proxy``; a laptop's
             viewer watching the robot), as well as or instead of the file.
+        depth_every: log depth on every this many frames (1: all); more saves space, the depth
+            panel and point cloud then update less often.
+        depth_scale: log depth at 1/this of the resolution (1: full); the point cloud thins by
+            its square. Full depth, ``depth_every=1, depth_scale=1``, is ≈5 MB/s.
+        jpeg_quality: of the colour image (1..100).
+
+    Raises:
+        ValueError: ``depth_every`` or ``depth_scale`` below 1, or a bad ``jpeg_quality``.
     """
 
     def __init__(
@@ -80,11 +203,35 @@ class RerunSink:
         name: str = "socialnav",
         spawn: bool = False,
         url: str | None = None,
+        *,
+        depth_every: int = DEPTH_EVERY,
+        depth_scale: int = DEPTH_SCALE,
+        jpeg_quality: int = JPEG_QUALITY,
     ) -> None:
+        for key, value, low, high in (
+            ("depth_every", depth_every, 1, None),
+            ("depth_scale", depth_scale, 1, None),
+            ("jpeg_quality", jpeg_quality, 1, 100),
+        ):
+            if int(value) != value or value < low or (high is not None and value > high):
+                span = f"{low}..{high}" if high is not None else f"≥ {low}"
+                msg = f"RerunSink: {key} must be an integer {span}, got {value!r}"
+                raise ValueError(msg)
         rr = _rr()
         self.rr = rr
+        self.depth_every, self.depth_scale = int(depth_every), int(depth_scale)
+        self.jpeg_quality = int(jpeg_quality)
         self.path = Path(path) if path is not None else None
-        self.rec = rr.RecordingStream("socialnav", recording_id=name)
+        live = spawn or url is not None
+        # a file alone: rows batched into chunks of many frames (each chunk carries its own
+        # schema: one per entity and frame was a third of the file); a viewer: shown at once
+        self.rec = rr.RecordingStream(
+            "socialnav",
+            recording_id=name,
+            batcher_config=None
+            if live
+            else rr.ChunkBatcherConfig(flush_tick=_FILE_FLUSH_S, flush_num_bytes=_FILE_FLUSH_BYTES),
+        )
         sinks = []
         if spawn:
             self.rec.spawn()
@@ -96,47 +243,60 @@ class RerunSink:
             sinks.append(rr.FileSink(str(self.tmp)))
         if sinks:
             self.rec.set_sinks(*sinks)
+        self._colours = _magma_r(101)  # of the cost values 0..100
         self.rec.send_blueprint(blueprint())
-        self.rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
+        self._log_static()
         self.frames = 0
+
+    def _log_static(self) -> None:
+        rr, rec = self.rr, self.rec
+        rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
+        ring = _circle(FOOTPRINT_RADIUS)
+        rec.log(
+            "world/robot/footprint",
+            rr.LineStrips3D(
+                [np.column_stack([ring, np.full(len(ring), 0.02)])],
+                colors=_ROBOT,
+                radii=0.02,
+            ),
+            rr.Arrows3D(
+                origins=[[0.0, 0.0, 0.02]],
+                vectors=[[FOOTPRINT_RADIUS + 0.25, 0.0, 0.0]],
+                colors=_ROBOT,
+                radii=0.025,
+                labels=["robot"],
+                show_labels=False,
+            ),
+            static=True,
+        )
+        colours = self._colours
+        rec.log(
+            "map/cost",
+            rr.AnnotationContext(
+                [
+                    rr.AnnotationInfo(id=v, label=f"social cost {v}/100", color=tuple(colours[v]))
+                    for v in range(101)
+                ]
+            ),
+            static=True,
+        )
+        rec.log("legend", rr.TextDocument(_LEGEND, media_type="text/markdown"), static=True)
 
     def __call__(self, r: FrameResult) -> None:
         rr, rec = self.rr, self.rec
         stamp = r.frame.rgbd.stamp_ns
         rec.set_time("ros_time", timestamp=np.datetime64(stamp, "ns"))
-        cam = r.frame.rgbd.camera
-        pose = r.world_from_camera
+        yaw = _heading(r)
         rec.log(
             "world/robot",
-            rr.Transform3D(translation=[r.robot_xy[0], r.robot_xy[1], 0.0]),
-        )
-        rec.log(
-            "world/camera",
-            rr.Transform3D(translation=pose.translation, mat3x3=pose.rotation),
-        )
-        rec.log(
-            "world/camera",
-            rr.Pinhole(
-                image_from_camera=cam.K,
-                width=cam.width,
-                height=cam.height,
-                camera_xyz=rr.ViewCoordinates.RDF,
-                image_plane_distance=0.5,
+            rr.Transform3D(
+                translation=[r.robot_xy[0], r.robot_xy[1], 0.0],
+                quaternion=[0.0, 0.0, math.sin(yaw / 2), math.cos(yaw / 2)],
             ),
         )
-        rec.log("world/camera/image", rr.Image(r.frame.rgbd.rgb).compress(jpeg_quality=80))
-        mm = np.nan_to_num(r.frame.rgbd.depth * 1000.0, nan=0.0).clip(0, 65535).astype(np.uint16)
-        rec.log("world/camera/depth", rr.DepthImage(mm, meter=1000.0, colormap="turbo"))
-        det = r.detections
-        rec.log(
-            "world/camera/detections",
-            rr.Boxes2D(
-                array=det.boxes,
-                array_format=rr.Box2DFormat.XYXY,
-                labels=[f"person {s:.2f}" for s in det.scores],
-                colors=[(255, 80, 80)] * len(det),
-            ),
-        )
+        pose = r.world_from_camera
+        rec.log("world/camera", rr.Transform3D(translation=pose.translation, mat3x3=pose.rotation))
+        self._log_camera(r)
         if r.frame.scan is not None and r.scan_pose is not None:
             s = r.frame.scan
             ok = s.valid
@@ -144,17 +304,80 @@ class RerunSink:
             local = np.column_stack([d * np.cos(a), d * np.sin(a), np.zeros(len(d))])
             rec.log(
                 "world/scan",
-                rr.Points3D(r.scan_pose.apply(local), colors=(255, 60, 60), radii=0.02),
+                rr.Points3D(r.scan_pose.apply(local), colors=(255, 60, 60), radii=0.03),
             )
         self._log_tracks(r)
         if r.goal_xy is not None:
             rec.log(
                 "world/goal",
-                rr.Points3D([[r.goal_xy[0], r.goal_xy[1], 0.0]], colors=(255, 0, 255), radii=0.12),
+                rr.Points3D(
+                    [[r.goal_xy[0], r.goal_xy[1], 0.05]],
+                    colors=_GOAL,
+                    radii=0.15,
+                    labels=["goal"],
+                ),
             )
+        else:
+            rec.log("world/goal", rr.Clear(recursive=False))
         if r.costmap is not None:
-            self._log_costmap(r)
+            self._log_costmap(r, yaw)
         self.frames += 1
+
+    def _log_camera(self, r: FrameResult) -> None:
+        rr, rec = self.rr, self.rec
+        cam = r.frame.rgbd.camera
+        # the image and its pinhole in one row: one row per frame on world/camera/image
+        rec.log(
+            "world/camera/image",
+            rr.Pinhole(
+                image_from_camera=cam.K,
+                width=cam.width,
+                height=cam.height,
+                camera_xyz=rr.ViewCoordinates.RDF,
+                image_plane_distance=0.5,
+            ),
+            rr.Image(r.frame.rgbd.rgb).compress(jpeg_quality=self.jpeg_quality),
+        )
+        det = r.detections
+        ids = _box_tracks(r)
+        by_id = {t.id: t for t in r.tracks}
+        colours = [
+            _UNMATCHED if i is None else (_SEEN if by_id[i].state == "confirmed" else _TENTATIVE)
+            for i in ids
+        ]
+        rec.log(
+            "world/camera/image/boxes",
+            rr.Boxes2D(
+                array=det.boxes,
+                array_format=rr.Box2DFormat.XYXY,
+                labels=[f"{s:.2f}" if i is None else f"{i}" for i, s in zip(ids, det.scores)],
+                colors=colours or None,
+                radii=1.5,
+            ),
+        )
+        if self.frames % self.depth_every == 0:
+            s = self.depth_scale
+            depth = r.frame.rgbd.depth[::s, ::s]
+            k = np.array(cam.K, dtype=np.float64)
+            k[:2] /= s  # pixel u' of the thinned image is pixel s·u' of the full one
+            mm = np.nan_to_num(depth * 1000.0, nan=0.0).clip(0, 65535).astype(np.uint16)
+            rec.log(
+                "world/camera/depth",
+                rr.Pinhole(
+                    image_from_camera=k,
+                    width=depth.shape[1],
+                    height=depth.shape[0],
+                    camera_xyz=rr.ViewCoordinates.RDF,
+                    image_plane_distance=0.5,
+                ),
+                rr.DepthImage(
+                    mm,
+                    meter=1000.0,
+                    colormap="turbo",
+                    depth_range=(1000.0 * DEPTH_RANGE_M[0], 1000.0 * DEPTH_RANGE_M[1]),
+                    point_fill_ratio=0.3,  # in 3-D: dots, not a wall in front of everything
+                ),
+            )
 
     def _log_tracks(self, r: FrameResult) -> None:
         rr, rec = self.rr, self.rec
@@ -163,76 +386,130 @@ class RerunSink:
             ("world/memories", ("memory",), _MEMORY),
         ):
             ts = [t for t in r.tracks if t.state in states]
-            centres = [[t.xy[0], t.xy[1], 0.05] for t in ts]
-            halves = []
-            for t in ts:
-                w, _ = np.linalg.eigh(t.cov)
-                halves.append([2 * np.sqrt(max(w[1], 1e-6)), 2 * np.sqrt(max(w[0], 1e-6)), 0.02])
-            quats = []
+            halves, quats = [], []
             for t in ts:
                 w, v = np.linalg.eigh(t.cov)
+                halves.append([2 * np.sqrt(max(w[1], 1e-6)), 2 * np.sqrt(max(w[0], 1e-6)), 0.01])
                 yaw = float(np.arctan2(v[1, 1], v[0, 1]))
                 quats.append([0.0, 0.0, np.sin(yaw / 2), np.cos(yaw / 2)])
             colours = [colour or (_SEEN if t.state == "confirmed" else _TENTATIVE) for t in ts]
             rec.log(
                 name,
                 rr.Ellipsoids3D(
-                    centers=centres or np.zeros((0, 3)),
+                    centers=[[t.xy[0], t.xy[1], 0.02] for t in ts] or np.zeros((0, 3)),
                     half_sizes=halves or np.zeros((0, 3)),
                     quaternions=quats or np.zeros((0, 4)),
                     colors=colours or None,
-                    labels=[f"{t.id}" for t in ts],
                     fill_mode="solid",
                 ),
             )
+            rec.log(
+                f"{name}/body",
+                rr.Cylinders3D(
+                    centers=[[t.xy[0], t.xy[1], _PERSON_HEIGHT / 2] for t in ts]
+                    or np.zeros((0, 3)),
+                    lengths=[_PERSON_HEIGHT] * len(ts),
+                    radii=[_BODY_RADIUS] * len(ts),
+                    colors=colours or None,
+                    labels=[f"{t.id}" for t in ts],
+                    fill_mode="majorwireframe",  # see-through: the map and lidar stay visible
+                    line_radii=0.015,
+                ),
+            )
 
-    def _log_costmap(self, r: FrameResult) -> None:
-        rr, rec = self.rr, self.rec
-        c = r.costmap
-        values = c.to_occupancy_values().reshape(c.cost.shape)
-        # on the floor: one coloured quad per cell with some cost
-        rows, cols = np.nonzero(c.cost >= 0.02)
-        x0 = c.origin_xy[0] + cols * c.resolution
-        y0 = c.origin_xy[1] + rows * c.resolution
-        q = c.resolution
-        corners = np.stack(
-            [
-                np.column_stack([x0, y0]),
-                np.column_stack([x0 + q, y0]),
-                np.column_stack([x0 + q, y0 + q]),
-                np.column_stack([x0, y0 + q]),
-            ],
-            axis=1,
-        ).reshape(-1, 2)
-        verts = np.column_stack([corners, np.full(len(corners), 0.01)])
-        k = 4 * np.arange(len(rows))[:, None]
-        tris = np.vstack([k + np.array([0, 1, 2]), k + np.array([0, 2, 3])])
-        colours = np.repeat(_cost_colours(c.cost[rows, cols]), 4, axis=0)
-        rec.log(
-            "world/costmap",
-            rr.Mesh3D(vertex_positions=verts, triangle_indices=tris, vertex_colors=colours),
-        )
-        # in 2-D: image rows go down, grid rows go up (+y)
-        rec.log(
-            "costmap",
-            rr.DepthImage(
-                values[::-1].astype(np.uint8), colormap="RvizCostmap", depth_range=(0.0, 100.0)
-            ),
-        )
+    def _path(self, r: FrameResult) -> np.ndarray | None:
+        """The path planned with the social map, in the world frame [m] (None: no goal, or no
+        path)."""
         from costmap.evaluate import plan_scene
         from costmap.scenes import Scene
 
-        people = np.array([t.xy for t in r.tracks if t.state in ("confirmed", "memory")]).reshape(
-            -1, 2
+        c = r.costmap
+        if r.goal_xy is None or c is None:
+            return None
+        try:
+            path = plan_scene(c.cost, Scene(r.people - r.robot_xy, r.goal_xy - r.robot_xy))
+        except ValueError:
+            return None
+        return None if path is None else path + r.robot_xy
+
+    def _log_costmap(self, r: FrameResult, yaw: float) -> None:
+        rr, rec = self.rr, self.rec
+        c = r.costmap
+        n_rows, n_cols = c.cost.shape
+        values = c.to_occupancy_values().reshape(c.cost.shape).clip(0, 100).astype(np.uint8)
+        # on the floor: nothing where there is no cost, so the floor and lidar show through
+        # (the viewer draws a grid map's first image row at the far edge: rows go down)
+        rgba = np.empty((n_rows, n_cols, 4), np.uint8)
+        rgba[..., :3] = self._colours[values[::-1]]
+        rgba[..., 3] = np.where(values[::-1] < 2, 0, 220)
+        rec.log(
+            "world/costmap",
+            rr.GridMap(
+                data=rgba.tobytes(),
+                format=rr.components.ImageFormat(
+                    width=n_cols, height=n_rows, color_model="RGBA", channel_datatype="U8"
+                ),
+                cell_size=c.resolution,
+                translation=[c.origin_xy[0], c.origin_xy[1], 0.005],
+            ),
+        )
+        social = self._path(r)
+        if social is not None:
+            pts = np.column_stack([social, np.full(len(social), 0.05)])
+            rec.log("world/path", rr.LineStrips3D([pts], colors=_PATH, radii=0.04))
+        else:
+            rec.log("world/path", rr.Clear(recursive=False))
+
+        # from above, in cells: u = (x - x0) / res, v = rows - (y - y0) / res (+y up)
+        def cells(xy: np.ndarray) -> np.ndarray:
+            xy = np.asarray(xy, dtype=np.float64).reshape(-1, 2)
+            return np.column_stack(
+                [
+                    (xy[:, 0] - c.origin_xy[0]) / c.resolution,
+                    n_rows - (xy[:, 1] - c.origin_xy[1]) / c.resolution,
+                ]
+            )
+
+        rec.log("map/cost", rr.SegmentationImage(values[::-1], opacity=1.0, draw_order=0.0))
+        shown = [t for t in r.tracks if t.state in ("confirmed", "memory")]
+        rec.log(
+            "map/people",
+            rr.Points2D(
+                cells(np.array([t.xy for t in shown]).reshape(-1, 2)),
+                radii=1.4,
+                colors=[_SEEN if t.state == "confirmed" else _MEMORY for t in shown] or None,
+                labels=[f"{t.id}" for t in shown],
+                draw_order=30.0,
+            ),
         )
         if r.goal_xy is not None:
-            try:
-                path = plan_scene(c.cost, Scene(people - r.robot_xy, r.goal_xy - r.robot_xy))
-            except ValueError:
-                path = None
-            if path is not None:
-                pts = np.column_stack([path + r.robot_xy, np.full(len(path), 0.05)])
-                rec.log("world/path", rr.LineStrips3D([pts], colors=(0, 200, 0), radii=0.03))
+            rec.log(
+                "map/goal",
+                rr.Points2D(
+                    cells(r.goal_xy), radii=2.0, colors=_GOAL, labels=["goal"], draw_order=31.0
+                ),
+            )
+        else:
+            rec.log("map/goal", rr.Clear(recursive=False))
+        ring = _circle(FOOTPRINT_RADIUS * 2.5) + r.robot_xy  # drawn larger to be seen
+        tip = r.robot_xy + 1.4 * np.array([math.cos(yaw), math.sin(yaw)])
+        rec.log(
+            "map/robot",
+            rr.LineStrips2D(
+                [cells(ring), cells(np.vstack([r.robot_xy, tip]))],
+                colors=_ROBOT,
+                radii=0.35,
+                labels=["robot", ""],
+                draw_order=32.0,
+            ),
+        )
+        if social is None:
+            rec.log("map/path", rr.Clear(recursive=False))
+        else:
+            rec.log(
+                "map/path",
+                rr.LineStrips2D([cells(social)], colors=_PATH, radii=0.45, draw_order=20.0),
+            )
 
     def close(self) -> None:
         """Flush and move the recording into place."""

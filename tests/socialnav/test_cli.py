@@ -88,3 +88,45 @@ def test_eval_prints_table(weights, capsys):
 def test_positive_counts(capsys):
     assert main(["eval", "--n", "0"]) == 2
     assert "--n must be positive" in capsys.readouterr().err
+
+
+def test_device_reaches_the_detector_options(tmp_path, monkeypatch, capsys):
+    import socialnav.demo as demo
+    import socialnav.live as live
+
+    seen = []
+    monkeypatch.setattr(demo, "run_demo", lambda out, **kw: seen.append(kw))
+    monkeypatch.setattr(live, "run_live", lambda cfg, **kw: seen.append(cfg.device) or _LIVE)
+    assert main(["demo", "--out", str(tmp_path), "--device", "cuda:1"]) == 0
+    assert main(["demo", "--out", str(tmp_path)]) == 0
+    f = tmp_path / "p.yaml"
+    f.write_text("device: auto\n")
+    assert main(["live", "--ros2", "--params", str(f)]) == 0
+    assert main(["live", "--ros2", "--params", str(f), "--device", "cuda"]) == 0
+    assert seen == [{"device": "cuda:1"}, {"device": "cpu"}, "auto", "cuda"]
+    capsys.readouterr()
+    assert main(["demo", "--device", "gpu"]) == 2
+    err = capsys.readouterr().err
+    assert err == (
+        "socialnav: error: command line: --device: one of cpu, cuda, cuda:N or auto, not 'gpu'\n"
+    )
+
+
+_LIVE = {
+    "frames": {"processed": 0, "costmaps": 0, "skipped": 0},
+    "skipped": {},
+    "tracks": 0,
+    "tracking_restarts": 0,
+    "fps": 0.0,
+}
+
+
+def test_the_command_keeps_ultralytics_offline(monkeypatch):
+    import os
+
+    for name in ("YOLO_OFFLINE", "YOLO_AUTOINSTALL"):
+        monkeypatch.delenv(name, raising=False)
+    monkeypatch.setenv("YOLO_VERBOSE", "true")  # what the user set stays
+    assert main(["eval", "--n", "0"]) == 2
+    assert os.environ["YOLO_OFFLINE"] == "1" and os.environ["YOLO_AUTOINSTALL"] == "false"
+    assert os.environ["YOLO_VERBOSE"] == "true"

@@ -193,6 +193,7 @@ def test_params_defaults_overrides_and_errors(tmp_path):
         ("pair_tolerance_ms: .inf\n", "pair_tolerance_ms: a number of milliseconds ≥ 0 (below"),
         ("goal: [true, false]\n", "goal: [x, y] in metres, not [True, False]"),
         ("every: 2.0\n", "every: an integer ≥ 1, not 2.0"),
+        ("device: gpu\n", "device: one of cpu, cuda, cuda:N or auto, not 'gpu'"),
     ]:
         f.write_text(text)
         with pytest.raises(ConfigError, match=re.escape(message)):

@@ -165,7 +165,8 @@ def test_truncated_bag_fails_cleanly(tmp_path, model):
     ("args", "message"),
     [
         (["replay", "nope", "--out", "o"], "recording not found: nope"),
-        (["replay", ".", "--out", "o"], "neither a ROS 1 .bag file nor a ROS 2 bag folder"),
+        (["replay", "empty", "--out", "o"], "neither a ROS 1 .bag file nor a ROS 2 bag folder"),
+        (["replay", "notes.txt", "--out", "o"], "neither a ROS 1 .bag file nor a ROS 2 bag folder"),
         (["replay", "BAG", "--out", "o", "--goal", "1;2"], "--goal must be X,Y"),
         (["replay", "BAG", "--out", "o", "--topic", "rgb"], "--topic must be ROLE=/topic"),
         (
@@ -189,6 +190,8 @@ def test_truncated_bag_fails_cleanly(tmp_path, model):
 )
 def test_cli_bad_input(tmp_path, capsys, monkeypatch, args, message):
     bag = write_recording(tmp_path / "rec", "mcap", n=2)
+    (tmp_path / "empty").mkdir()
+    (tmp_path / "notes.txt").write_text("")
     monkeypatch.chdir(tmp_path)
     assert main([a.replace("BAG", str(bag)) for a in args]) == 2
     err = capsys.readouterr().err
@@ -220,12 +223,133 @@ def test_several_recordings_in_parallel(tmp_path, monkeypatch, capsys):
     a = write_recording(tmp_path / "a", "mcap", n=3)
     b = write_recording(tmp_path / "b.bag", "ros1", n=3)
     out = tmp_path / "out"
-    summaries = rp.run_replays([a, b], out, jobs=1)
-    assert [s["frames"]["processed"] for s in summaries] == [3, 3]
-    assert sorted(p.name for p in out.iterdir()) == ["a", "b.bag", "summary.json"]
+    rows = rp.run_replays([a, b], out, jobs=2, progress=False)
+    assert [(r["recording"], r["status"], r["frames"]) for r in rows] == [
+        ("a", "ok", 3),
+        ("b.bag", "ok", 3),
+    ]
+    assert sorted(p.name for p in out.iterdir()) == ["a", "b.bag", "index.json"]
     assert (out / "a" / "tracks.jsonl").is_file() and (out / "b.bag" / "bag").is_dir()
-    assert "a: 3 of 3 frames processed" in capsys.readouterr().out
-    assert rp._rrd_path(tmp_path / "x.rrd", a, True).name == "x-a.rrd"
+    assert json.loads((out / "index.json").read_text()) == rows
+    table = capsys.readouterr().out
+    assert "recording" in table and "b.bag" in table and " ok" in table
+
+
+def _collection(root):
+    """A field collection: two days, a ROS 2 folder, a split ROS 1 recording, a bag alone."""
+    for d in ("day1", "day2/deep"):
+        (root / d).mkdir(parents=True)
+    write_recording(root / "day1" / "run_a", "mcap", n=3)
+    write_recording(root / "day1" / "run_b.bag", "ros1", n=2)
+    write_recording(root / "day2" / "split_0.bag", "ros1", n=2)
+    write_recording(root / "day2" / "split_1.bag", "ros1", n=2, start_ms=1_200)
+    write_recording(root / "day2" / "deep" / "late", "sqlite3", n=4)
+    (root / "day2" / "notes.txt").write_text("not a recording")
+    return root
+
+
+def test_recordings_are_found_in_a_folder_tree(tmp_path):
+    from socialnav.replay import find_recordings
+
+    root = _collection(tmp_path / "recs")
+    found = find_recordings([root])
+    assert [(f.name, [p.name for p in f.parts]) for f in found] == [
+        ("day1/run_b.bag", ["run_b.bag"]),
+        ("day1/run_a", ["run_a"]),
+        ("day2/split", ["split_0.bag", "split_1.bag"]),  # rosbag record --split: one recording
+        ("day2/deep/late", ["late"]),
+    ]
+    # several paths: each under its own name; the output folder inside the input is not searched
+    (root / "out").mkdir()
+    write_recording(root / "out" / "old", "mcap", n=1)
+    names = [f.name for f in find_recordings([root / "day1", root / "day2"], exclude=root / "out")]
+    assert names == ["day1/run_b.bag", "day1/run_a", "day2/split", "day2/deep/late"]
+    assert "out/old" not in [f.name for f in find_recordings([root], exclude=root / "out")]
+    (tmp_path / "empty").mkdir()
+    with pytest.raises(ValueError, match="holds none"):
+        find_recordings([tmp_path / "empty"])
+
+
+def test_a_folder_replays_into_a_mirrored_tree_and_resumes(tmp_path, monkeypatch, capsys):
+    import socialnav.replay as rp
+
+    monkeypatch.setattr(rp, "make_detector", lambda *a, **k: NoPeople())
+    root = _collection(tmp_path / "recs")
+    # a damaged recording among them: the others still complete, the run says it failed
+    bad = root / "day1" / "broken.bag"
+    bad.write_bytes(b"#ROSBAG V2.0\nnot a bag at all")
+    out = tmp_path / "out"
+    rows = rp.run_replays([root], out, progress=False)
+    by = {r["recording"]: r for r in rows}
+    assert [r["recording"] for r in rows] == [
+        "day1/broken.bag",
+        "day1/run_b.bag",
+        "day1/run_a",
+        "day2/split",
+        "day2/deep/late",
+    ]
+    assert by["day1/broken.bag"]["status"] == "failed" and by["day1/broken.bag"]["error"]
+    assert {k: by[k]["frames"] for k in by if k != "day1/broken.bag"} == {
+        "day1/run_b.bag": 2,
+        "day1/run_a": 3,
+        "day2/split": 4,  # both parts of the split recording
+        "day2/deep/late": 4,
+    }
+    for name in ("day1/run_a", "day2/split", "day2/deep/late"):
+        assert sorted(p.name for p in (out / name).iterdir()) == [
+            "bag",
+            "summary.json",
+            "tracks.jsonl",
+        ]
+    assert not (out / "day1" / "broken.bag").exists()  # nothing that looks complete
+    index = json.loads((out / "index.json").read_text())
+    assert index == rows and index[2]["output"] == str(out / "day1" / "run_a")
+    table = capsys.readouterr().out
+    assert "failed:" in table and "day2/deep/late" in table
+    assert main(["replay", str(root), "--out", str(tmp_path / "cli")]) == 2  # one failed
+
+    # a re-run skips what is complete (tracks untouched) and retries the failure
+    stamp = (out / "day1" / "run_a" / "tracks.jsonl").stat().st_mtime_ns
+    bad.unlink()
+    again = rp.run_replays([root], out, progress=False)
+    assert [r["status"] for r in again] == ["done before"] * 4
+    assert [r["frames"] for r in again] == [2, 3, 4, 4]
+    assert (out / "day1" / "run_a" / "tracks.jsonl").stat().st_mtime_ns == stamp
+    forced = rp.run_replays([root], out, force=True, progress=False)
+    assert [r["status"] for r in forced] == ["ok"] * 4
+    assert (out / "day1" / "run_a" / "tracks.jsonl").stat().st_mtime_ns != stamp
+
+
+def test_one_recording_replayed_twice_is_done_before(tmp_path, monkeypatch, capsys):
+    import socialnav.replay as rp
+
+    monkeypatch.setattr(rp, "make_detector", lambda *a, **k: NoPeople())
+    bag = write_recording(tmp_path / "rec", "mcap", n=2)
+    assert main(["replay", str(bag), "--out", str(tmp_path / "o")]) == 0
+    capsys.readouterr()
+    assert main(["replay", str(bag), "--out", str(tmp_path / "o")]) == 0
+    assert "done before" in capsys.readouterr().out
+    assert not (tmp_path / "o" / "index.json").exists()  # one recording: its outputs alone
+
+
+def test_table_rows_format():
+    from socialnav.replay import format_table
+
+    rows = [
+        {
+            "recording": "a",
+            "status": "ok",
+            "duration_s": 24.04,
+            "frames": 240,
+            "people": 5,
+            "fps": 19.87,
+        },
+        {"recording": "day2/b.bag", "status": "failed", "error": "not a bag"},
+    ]
+    lines = format_table(rows).splitlines()
+    assert lines[0].split() == ["recording", "duration", "s", "frames", "people", "fps", "status"]
+    assert lines[2].split() == ["a", "24.0", "240", "5", "19.9", "ok"]
+    assert lines[3].split() == ["day2/b.bag", "-", "-", "-", "-", "failed:", "not", "a", "bag"]
 
 
 def test_real_hsr_recording_with_a_calibration_file(tmp_path, capsys):

@@ -1,0 +1,175 @@
+"""``socialnav replay --ray`` on a real Ray cluster (``ray start --head``) in a private network."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from tests.bags.conftest import write_recording
+from tests.middleware import in_network_of, in_private_network, private_network_works
+
+ray = pytest.importorskip("ray", reason="the cluster extra (pip install 'socialnav[cluster]')")
+
+BIN = Path(sys.executable).parent
+PORT = 6391
+
+
+def _grids(out: Path) -> list[np.ndarray]:
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+
+    (mcap_file,) = (out / "bag").glob("*.mcap")
+    with open(mcap_file, "rb") as f:
+        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        return [
+            np.asarray(m.data)
+            for _, c, _, m in reader.iter_decoded_messages()
+            if c.topic == "/social_costmap"
+        ]
+
+
+def _assert_same_outputs(a: Path, b: Path) -> None:
+    assert (a / "tracks.jsonl").read_bytes() == (b / "tracks.jsonl").read_bytes()
+    ga, gb = _grids(a), _grids(b)
+    assert len(ga) == len(gb) > 0
+    for x, y in zip(ga, gb):
+        assert np.array_equal(x, y)
+
+
+@pytest.fixture
+def recordings(tmp_path):
+    root = tmp_path / "recs"
+    write_recording(root / "a", "mcap", n=4)
+    (root / "site").mkdir()
+    write_recording(root / "site" / "b.bag", "ros1", n=3)
+    write_recording(root / "site" / "c", "sqlite3", n=5)
+    return root
+
+
+@pytest.fixture
+def ray_head():
+    """A one-node Ray cluster (2 CPUs) on loopback in a network namespace of its own; ended by
+    the process id of ``ray start --block`` (its process group holds every Ray process)."""
+    if not private_network_works():
+        pytest.skip("no private network namespace (unshare -n) here")
+    temp = tempfile.mkdtemp(prefix="/tmp/sn-ray-")  # Ray's socket paths must stay short
+    env = {**os.environ, "RAY_USAGE_STATS_ENABLED": "0"}
+    cmd = [
+        str(BIN / "ray"),
+        "start",
+        "--head",
+        "--block",
+        "--node-ip-address=127.0.0.1",
+        f"--port={PORT}",
+        "--num-cpus=2",
+        "--include-dashboard=false",
+        "--disable-usage-stats",
+        f"--temp-dir={temp}",
+    ]
+    log = open(Path(temp) / "head.log", "w")  # noqa: SIM115 - closed below
+    head = subprocess.Popen(
+        in_private_network(cmd),
+        stdout=log,
+        stderr=subprocess.STDOUT,
+        env=env,
+        start_new_session=True,
+    )
+    try:
+        probe = in_network_of(head.pid, [str(BIN / "ray"), "status", f"--address=127.0.0.1:{PORT}"])
+        deadline = time.monotonic() + 120
+        while subprocess.run(probe, capture_output=True, env=env).returncode != 0:
+            if head.poll() is not None or time.monotonic() > deadline:
+                pytest.fail("ray start failed: " + (Path(temp) / "head.log").read_text()[-2000:])
+            time.sleep(1)
+        yield head, env
+    finally:
+        os.killpg(head.pid, signal.SIGTERM)
+        try:
+            head.wait(30)
+        except subprocess.TimeoutExpired:
+            os.killpg(head.pid, signal.SIGKILL)
+            head.wait()
+        log.close()
+
+
+def test_replay_on_a_ray_cluster_equals_a_local_run(tmp_path, recordings, ray_head):
+    from socialnav.replay import run_replays
+
+    head, env = ray_head
+    bad = recordings / "site" / "broken.bag"
+    bad.write_bytes(b"#ROSBAG V2.0\nno records")
+    local = tmp_path / "local"
+    rows = run_replays([recordings], local, progress=False)
+    assert [r["status"] for r in rows] == ["ok", "ok", "failed", "ok"]  # a, b.bag, broken, c
+
+    out = tmp_path / "cluster"
+    cli = [str(BIN / "socialnav"), "replay", str(recordings), "--out", str(out)]
+    run = subprocess.run(
+        in_network_of(head.pid, [*cli, "--ray", f"127.0.0.1:{PORT}", "--jobs", "2"]),
+        capture_output=True,
+        text=True,
+        env=env,
+        timeout=600,
+    )
+    assert run.returncode == 2, run.stderr[-3000:]  # one recording failed
+    assert "1 of 4 recordings failed" in run.stderr and "Traceback" not in run.stderr
+    index = json.loads((out / "index.json").read_text())
+    by = {r["recording"]: r for r in index}
+    assert by["site/broken.bag"]["status"] == "failed" and by["site/broken.bag"]["error"]
+    for name in ("a", "site/b.bag", "site/c"):
+        assert by[name]["status"] == "ok" and by[name]["written_by"] == "worker"
+        _assert_same_outputs(local / name, out / name)
+    assert [by[r["recording"]].get("frames") for r in rows] == [r.get("frames") for r in rows]
+    assert "site/broken.bag" in run.stdout and "failed:" in run.stdout
+
+
+def test_outputs_returned_to_the_driver_equal_a_local_run(tmp_path, recordings):
+    # without shared storage an actor returns its outputs as an archive: the same code, no Ray
+    from socialnav.cluster import _Actor, _unpack
+    from socialnav.config import Config
+    from socialnav.replay import _Job, find_recordings, run_replays
+
+    local = tmp_path / "local"
+    run_replays([recordings], local, progress=False)
+    actor = _Actor(Config(), threads=1)
+    out = tmp_path / "driver"
+    for found in find_recordings([recordings]):
+        job = _Job(found, out / found.rel, force=False, several=True)
+        summary, archive = actor.replay_and_return(job)
+        assert archive is not None and "error" not in summary
+        _unpack(archive, job, None, summary)
+        assert summary["output"] == str(out / found.rel)
+        _assert_same_outputs(local / found.rel, out / found.rel)
+    assert sorted(p.name for p in out.iterdir()) == ["a", "site"]  # no staging left behind
+
+
+def test_ray_missing_or_no_cluster_is_one_line(tmp_path, recordings, monkeypatch, capsys):
+    from socialnav.cli import main
+
+    if not private_network_works():
+        pytest.skip("no private network namespace (unshare -n) here")
+    # no cluster at that address (inside a namespace of its own: nothing to find)
+    cli = [str(BIN / "socialnav"), "replay", str(recordings / "a"), "--out", str(tmp_path / "o")]
+    run = subprocess.run(
+        in_private_network([*cli, "--ray", "127.0.0.1:6399"]),
+        capture_output=True,
+        text=True,
+        timeout=300,
+        env={**os.environ, "RAY_USAGE_STATS_ENABLED": "0"},
+    )
+    assert run.returncode == 2
+    (line,) = [x for x in run.stderr.splitlines() if x.startswith("socialnav: error")]
+    assert "--ray 127.0.0.1:6399: no Ray cluster there" in line and "ray start --head" in line
+    assert not (tmp_path / "o").exists()
+    # Ray not installed
+    monkeypatch.setitem(sys.modules, "ray", None)
+    assert main(["replay", str(recordings / "a"), "--out", str(tmp_path / "o"), "--ray"]) == 2
+    err = capsys.readouterr().err
+    assert "--ray needs Ray, which is not installed: pip install 'socialnav[cluster]'" in err
