@@ -270,11 +270,13 @@ def run_live(
         if cfg.rerun is not None:
             from socialnav.viz import DEPTH_MODES, RerunSink
 
-            depth = DEPTH_MODES[cfg.rerun_depth]
+            every, scale = DEPTH_MODES[cfg.rerun_depth]
             if cfg.rerun_viewer:
-                rerun = RerunSink(None, node_name, url=cfg.rerun, **depth)
+                rerun = RerunSink(
+                    None, node_name, url=cfg.rerun, depth_every=every, depth_scale=scale
+                )
             else:
-                rerun = RerunSink(Path(cfg.rerun), node_name, **depth)
+                rerun = RerunSink(Path(cfg.rerun), node_name, depth_every=every, depth_scale=scale)
             sinks.append(rerun)
         sinks.append(_Status(mw, sync, proc))
         # subscribe last, once everything is ready: a frame that waited for a slow start

@@ -224,13 +224,15 @@ class ReplayWorker:
             if cfg.rerun is not None:
                 from socialnav.viz import DEPTH_MODES, RerunSink
 
-                depth = DEPTH_MODES[cfg.rerun_depth]
+                every, scale = DEPTH_MODES[cfg.rerun_depth]
                 if "://" in cfg.rerun:
-                    sink = RerunSink(None, found.name, url=cfg.rerun, **depth)
+                    sink = RerunSink(
+                        None, found.name, url=cfg.rerun, depth_every=every, depth_scale=scale
+                    )
                 else:
                     rrd = _rrd_path(Path(cfg.rerun), found, job.several)
                     rrd.parent.mkdir(parents=True, exist_ok=True)
-                    sink = RerunSink(rrd, found.name, **depth)
+                    sink = RerunSink(rrd, found.name, depth_every=every, depth_scale=scale)
             job.out.parent.mkdir(parents=True, exist_ok=True)
             summary = replay_recording(
                 list(found.parts),

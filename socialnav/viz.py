@@ -38,10 +38,10 @@ DEPTH_EVERY = 2
 #: ... at 1/this of the camera's resolution (nearest pixel: no mixed depths at edges). Full
 #: depth (``depth_every=1, depth_scale=1``) is ≈0.5 MB a frame, 5 MB/s at 10 Hz.
 DEPTH_SCALE = 4
-#: The ``rerun_depth`` settings as ``RerunSink`` keyword arguments.
-DEPTH_MODES: dict[str, dict[str, int]] = {
-    "reduced": {"depth_every": DEPTH_EVERY, "depth_scale": DEPTH_SCALE},
-    "full": {"depth_every": 1, "depth_scale": 1},
+#: The ``rerun_depth`` settings: (``depth_every``, ``depth_scale``) of ``RerunSink``.
+DEPTH_MODES: dict[str, tuple[int, int]] = {
+    "reduced": (DEPTH_EVERY, DEPTH_SCALE),
+    "full": (1, 1),
 }
 #: JPEG quality of the colour image.
 JPEG_QUALITY = 80
