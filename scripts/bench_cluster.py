@@ -50,7 +50,8 @@ def main() -> None:
     from socialnav.sample import person_sprites
 
     work = Path(tempfile.mkdtemp(prefix="/tmp/sn-bench-"))
-    env = {**os.environ, "RAY_USAGE_STATS_ENABLED": "0"}
+    # loopback inside a private network namespace: no token authentication to set up
+    env = {**os.environ, "RAY_USAGE_STATS_ENABLED": "0", "RAY_AUTH_MODE": "disabled"}
     head = None
     try:
         one = write_sample(work / "one", person_sprites(), duration=args.seconds, progress=False)

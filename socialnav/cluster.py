@@ -122,6 +122,18 @@ def _connect(address: str | None) -> Any:
         msg = f"--ray needs Ray, which is not installed: {INSTALL}"
         raise ClusterError(msg) from err
     target = address or os.environ.get("RAY_ADDRESS") or "auto"
+    host, _, port = target.removeprefix("ray://").rpartition(":")
+    if host and port.isdigit():  # ray.init retries an address where nothing listens for minutes
+        import socket
+
+        try:
+            socket.create_connection((host, int(port)), timeout=5).close()
+        except OSError as err:
+            msg = (
+                f"--ray {target}: no Ray cluster there ({err.strerror or err}); start one with "
+                "`ray start --head` or give its address (HOST:PORT or ray://HOST:10001)"
+            )
+            raise ClusterError(msg) from err
     try:
         ray.init(address=target, log_to_driver=False, logging_level=logging.ERROR)
     except (ConnectionError, RuntimeError, ValueError) as err:

@@ -19,6 +19,8 @@ ray = pytest.importorskip("ray", reason="the cluster extra (pip install 'socialn
 
 BIN = Path(sys.executable).parent
 PORT = 6391
+# a cluster on loopback inside a private network namespace: no token authentication to set up
+RAY_ENV = {**os.environ, "RAY_USAGE_STATS_ENABLED": "0", "RAY_AUTH_MODE": "disabled"}
 
 
 def _grids(out: Path) -> list[np.ndarray]:
@@ -60,7 +62,7 @@ def ray_head():
     if not private_network_works():
         pytest.skip("no private network namespace (unshare -n) here")
     temp = tempfile.mkdtemp(prefix="/tmp/sn-ray-")  # Ray's socket paths must stay short
-    env = {**os.environ, "RAY_USAGE_STATS_ENABLED": "0"}
+    env = RAY_ENV
     cmd = [
         str(BIN / "ray"),
         "start",
@@ -90,9 +92,11 @@ def ray_head():
             time.sleep(1)
         yield head, env
     finally:
-        os.killpg(head.pid, signal.SIGTERM)
         try:
+            os.killpg(head.pid, signal.SIGTERM)
             head.wait(30)
+        except ProcessLookupError:  # it had ended (a failed start)
+            pass
         except subprocess.TimeoutExpired:
             os.killpg(head.pid, signal.SIGKILL)
             head.wait()
@@ -162,7 +166,7 @@ def test_ray_missing_or_no_cluster_is_one_line(tmp_path, recordings, monkeypatch
         capture_output=True,
         text=True,
         timeout=300,
-        env={**os.environ, "RAY_USAGE_STATS_ENABLED": "0"},
+        env=RAY_ENV,
     )
     assert run.returncode == 2
     (line,) = [x for x in run.stderr.splitlines() if x.startswith("socialnav: error")]
