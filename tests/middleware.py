@@ -6,8 +6,12 @@ Used by the tests and by ``scripts/bench_live.py``; not part of the product.
 from __future__ import annotations
 
 import os
+import signal
 import subprocess
+import sys
 import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 __all__ = ["MiddlewareError", "start_ros1_master"]
@@ -134,3 +138,58 @@ def private_network_works() -> bool:
     except (OSError, subprocess.TimeoutExpired):
         return False
     return r.returncode == 0
+
+
+#: Ray on loopback inside a private network namespace: no usage stats, no token to set up.
+RAY_ENV = {**os.environ, "RAY_USAGE_STATS_ENABLED": "0", "RAY_AUTH_MODE": "disabled"}
+
+
+@contextmanager
+def ray_head(port: int, temp: Path, cpus: int = 2) -> Iterator[subprocess.Popen]:
+    """A one-node Ray cluster (``ray start --head --block``) on 127.0.0.1:``port`` in a network
+    namespace of its own, ready when entered; ended by the process group of that process (it
+    holds every Ray process). ``temp`` must be a short path (Ray's socket paths are limited).
+
+    Raises:
+        RuntimeError: Ray did not start within two minutes (with the end of its log).
+    """
+    ray = Path(sys.executable).parent / "ray"
+    cmd = [
+        str(ray),
+        "start",
+        "--head",
+        "--block",
+        "--node-ip-address=127.0.0.1",
+        f"--port={port}",
+        f"--num-cpus={cpus}",
+        "--include-dashboard=false",
+        "--disable-usage-stats",
+        f"--temp-dir={temp}",
+    ]
+    log_path = Path(temp) / "head.log"
+    with open(log_path, "w") as log:
+        head = subprocess.Popen(
+            in_private_network(cmd),
+            stdout=log,
+            stderr=subprocess.STDOUT,
+            env=RAY_ENV,
+            start_new_session=True,
+        )
+        try:
+            probe = in_network_of(head.pid, [str(ray), "status", f"--address=127.0.0.1:{port}"])
+            deadline = time.monotonic() + 120
+            while subprocess.run(probe, capture_output=True, env=RAY_ENV).returncode != 0:
+                if head.poll() is not None or time.monotonic() > deadline:
+                    msg = "ray start failed: " + log_path.read_text()[-2000:]
+                    raise RuntimeError(msg)
+                time.sleep(1)
+            yield head
+        finally:
+            try:
+                os.killpg(head.pid, signal.SIGTERM)
+                head.wait(30)
+            except ProcessLookupError:  # it had ended (a failed start)
+                pass
+            except subprocess.TimeoutExpired:
+                os.killpg(head.pid, signal.SIGKILL)
+                head.wait()

@@ -1,26 +1,28 @@
 """``socialnav replay --ray`` on a real Ray cluster (``ray start --head``) in a private network."""
 
 import json
-import os
-import signal
+import shutil
 import subprocess
 import sys
 import tempfile
-import time
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 from tests.bags.conftest import write_recording
-from tests.middleware import in_network_of, in_private_network, private_network_works
+from tests.middleware import (
+    RAY_ENV,
+    in_network_of,
+    in_private_network,
+    private_network_works,
+    ray_head,
+)
 
 ray = pytest.importorskip("ray", reason="the cluster extra (pip install 'socialnav[cluster]')")
 
 BIN = Path(sys.executable).parent
 PORT = 6391
-# a cluster on loopback inside a private network namespace: no token authentication to set up
-RAY_ENV = {**os.environ, "RAY_USAGE_STATS_ENABLED": "0", "RAY_AUTH_MODE": "disabled"}
 
 
 def _grids(out: Path) -> list[np.ndarray]:
@@ -56,57 +58,24 @@ def recordings(tmp_path):
 
 
 @pytest.fixture
-def ray_head():
-    """A one-node Ray cluster (2 CPUs) on loopback in a network namespace of its own; ended by
-    the process id of ``ray start --block`` (its process group holds every Ray process)."""
+def head():
+    """A one-node Ray cluster (2 CPUs) on loopback in a network namespace of its own."""
     if not private_network_works():
         pytest.skip("no private network namespace (unshare -n) here")
-    temp = tempfile.mkdtemp(prefix="/tmp/sn-ray-")  # Ray's socket paths must stay short
-    env = RAY_ENV
-    cmd = [
-        str(BIN / "ray"),
-        "start",
-        "--head",
-        "--block",
-        "--node-ip-address=127.0.0.1",
-        f"--port={PORT}",
-        "--num-cpus=2",
-        "--include-dashboard=false",
-        "--disable-usage-stats",
-        f"--temp-dir={temp}",
-    ]
-    log = open(Path(temp) / "head.log", "w")  # noqa: SIM115 - closed below
-    head = subprocess.Popen(
-        in_private_network(cmd),
-        stdout=log,
-        stderr=subprocess.STDOUT,
-        env=env,
-        start_new_session=True,
-    )
+    temp = Path(tempfile.mkdtemp(prefix="/tmp/sn-ray-"))  # Ray's socket paths must stay short
     try:
-        probe = in_network_of(head.pid, [str(BIN / "ray"), "status", f"--address=127.0.0.1:{PORT}"])
-        deadline = time.monotonic() + 120
-        while subprocess.run(probe, capture_output=True, env=env).returncode != 0:
-            if head.poll() is not None or time.monotonic() > deadline:
-                pytest.fail("ray start failed: " + (Path(temp) / "head.log").read_text()[-2000:])
-            time.sleep(1)
-        yield head, env
+        with ray_head(PORT, temp) as proc:
+            yield proc
+    except RuntimeError as err:
+        pytest.fail(str(err))
     finally:
-        try:
-            os.killpg(head.pid, signal.SIGTERM)
-            head.wait(30)
-        except ProcessLookupError:  # it had ended (a failed start)
-            pass
-        except subprocess.TimeoutExpired:
-            os.killpg(head.pid, signal.SIGKILL)
-            head.wait()
-        log.close()
+        shutil.rmtree(temp, ignore_errors=True)
 
 
-def test_replay_on_a_ray_cluster_equals_a_local_run(tmp_path, recordings, ray_head):
+def test_replay_on_a_ray_cluster_equals_a_local_run(tmp_path, recordings, head):
     from socialnav.replay import run_replays
 
-    head, env = ray_head
+    env = RAY_ENV
     bad = recordings / "site" / "broken.bag"
     bad.write_bytes(b"#ROSBAG V2.0\nno records")
     local = tmp_path / "local"
