@@ -31,7 +31,10 @@ from costmap.model import save_weights
 from costmap.nets import build, count_parameters
 from costmap.scenes import LabelConfig, Scene, label, queue_polyline, training_scene
 
-__all__ = ["TrainConfig", "make_batch", "mouth_mask", "train"]
+__all__ = ["PRECISIONS", "TrainConfig", "loss_weight", "make_batch", "mouth_mask", "train"]
+
+#: Training precisions (``TrainConfig.precision``).
+PRECISIONS = ("bf16", "fp32")
 
 
 @dataclass(frozen=True)
@@ -61,6 +64,9 @@ class TrainConfig:
         mouth_radius: size of that region [m].
         mixture: the training scenes (``costmap.scenes.MIXTURES``): ``paper`` (the shipped
             weights) or ``limits`` (sparse and curved queues, groups by the goal added).
+        precision: ``"bf16"`` runs the network's forward pass under bfloat16 autocast (weights,
+            optimiser and loss stay float32): on a CPU with AMX or AVX512-BF16 2.4× faster per
+            step than ``"fp32"`` (channels-last convolutions, ``scripts/bench_train_step.py``).
         minutes: wall-clock training budget [min], or None. When set, the cosine decay runs on
             the fraction of the budget elapsed (warm-up included) instead of the steps, and
             training ends with the first step that finds it spent; ``samples`` and ``epochs``
@@ -83,9 +89,13 @@ class TrainConfig:
     mouth_weight: float = 4.0
     mouth_radius: float = 1.2
     mixture: str = "paper"
+    precision: str = "bf16"
     minutes: float | None = None
 
     def __post_init__(self) -> None:
+        if self.precision not in PRECISIONS:
+            msg = f"precision must be one of {', '.join(PRECISIONS)}, got {self.precision!r}"
+            raise ValueError(msg)
         if self.minutes is not None and not self.minutes > 0:
             msg = f"minutes must be positive (a training budget), got {self.minutes}"
             raise ValueError(msg)
@@ -174,7 +184,22 @@ class _Batches(IterableDataset):
                 self.cfg.mouth_radius,
                 self.cfg.mixture,
             )
-            yield tuple(torch.from_numpy(a) for a in batch)
+            yield (
+                torch.from_numpy(batch[0]),
+                torch.from_numpy(batch[1]),
+                loss_weight(self.cfg, *batch),
+            )
+
+
+def loss_weight(cfg: TrainConfig, x: np.ndarray, y: np.ndarray, mouth: np.ndarray) -> torch.Tensor:
+    """Per-cell loss weights (size, 1, n, n) of a batch from ``make_batch``: 1, plus
+    ``pos_weight - 1`` on obstacles, ``goal_weight`` where the goal's wide Gaussian exceeds 0.1
+    (≈ 1.5 m around it) and ``mouth_weight`` on the queue's entrance. Made in the data worker:
+    in the training process it cost a sixth of a step."""
+    g = INPUT_CHANNELS - 1  # the wider Gaussian rendering of the goal
+    w = 1.0 + (cfg.pos_weight - 1.0) * y + cfg.mouth_weight * mouth
+    w += cfg.goal_weight * (x[:, g : g + 1] > 0.1)
+    return torch.from_numpy(np.ascontiguousarray(w, dtype=np.float32))
 
 
 def _lr_factor(cfg: TrainConfig, step: int, elapsed_s: float) -> float:
@@ -325,7 +350,7 @@ def _train(
 
     ckpt_path = _checkpoint_path(out)
     torch.manual_seed(cfg.seed)
-    net = build(cfg.arch).to(dev)
+    net = build(cfg.arch).to(dev, memory_format=torch.channels_last)
     model = net
     if world > 1:
         model = DistributedDataParallel(net, device_ids=[dev.index] if dev.type == "cuda" else None)
@@ -338,7 +363,8 @@ def _train(
             raise FileNotFoundError(msg)
         state = torch.load(ckpt_path, map_location="cpu", weights_only=True)
         # fields added to TrainConfig later are missing from older checkpoints: their defaults
-        saved = {**asdict(TrainConfig()), **state["config"]}
+        # (checkpoints from before ``precision`` existed were trained in float32)
+        saved = {**asdict(TrainConfig()), "precision": "fp32", **state["config"]}
         if saved != asdict(cfg):
             msg = f"cannot resume: {ckpt_path} was made with {saved}, not {asdict(cfg)}"
             raise ValueError(msg)
@@ -395,16 +421,12 @@ def _train(
     start = elapsed
     t0 = clock()
     paused = 0.0  # evaluation time, not counted against the budget nor in train_s
-    goal_blur = INPUT_CHANNELS - 1  # the wider Gaussian rendering of the goal
     for batch in loader:
-        x, y, mouth = (a.to(dev, non_blocking=True) for a in batch)
-        weight = (
-            1.0
-            + (cfg.pos_weight - 1.0) * y
-            + cfg.goal_weight * (x[:, goal_blur : goal_blur + 1] > 0.1)
-            + cfg.mouth_weight * mouth
-        )
-        loss = F.binary_cross_entropy_with_logits(model(x), y, weight=weight)
+        x, y, weight = (a.to(dev, non_blocking=True) for a in batch)
+        x = x.contiguous(memory_format=torch.channels_last)
+        with torch.autocast(dev.type, dtype=torch.bfloat16, enabled=cfg.precision == "bf16"):
+            logits = model(x)
+        loss = F.binary_cross_entropy_with_logits(logits.float(), y, weight=weight)
         opt.zero_grad(set_to_none=True)
         loss.backward()
         elapsed = start + clock() - t0 - paused

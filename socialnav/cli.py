@@ -108,11 +108,12 @@ def _cmd_train(args: argparse.Namespace) -> int:
         mouth_weight=args.mouth_weight,
         minutes=args.minutes,
         mixture=args.mixture,
+        precision=args.precision,
     )
     out = Path(args.out)
     if out.exists() and not (args.force or args.resume):
         raise UserError(f"{out} exists; pass --force to overwrite it or --resume to continue")
-    torch.set_num_threads(args.threads)
+    torch.set_num_threads(args.threads or max(1, (os.cpu_count() or 1) - args.workers))
     command = "socialnav " + " ".join(shlex.quote(a) for a in sys.argv[1:])
     try:
         metrics = train(
@@ -486,7 +487,11 @@ def _parser() -> argparse.ArgumentParser:
     t.add_argument("--lr", type=float, default=3e-3)
     t.add_argument("--seed", type=int, default=0)
     t.add_argument("--workers", type=int, default=1, help="data-generating processes per process")
-    t.add_argument("--threads", type=int, default=2, help="torch threads per process")
+    t.add_argument(
+        "--threads",
+        type=int,
+        help="torch threads per process (default: the CPUs left by the data workers, at least 1)",
+    )
     t.add_argument(
         "--device",
         choices=["cpu", "cuda"],
@@ -498,6 +503,13 @@ def _parser() -> argparse.ArgumentParser:
         default="paper",
         help="training scenes: paper (the shipped weights) or limits (sparse, curved queues, "
         "groups by the goal; costmap/MODEL.md)",
+    )
+    t.add_argument(
+        "--precision",
+        choices=["bf16", "fp32"],
+        default="bf16",
+        help="bf16: the forward pass under bfloat16 autocast (2.4x faster steps on a CPU with "
+        "AMX); fp32: all in float32 (the weights trained before it existed; default: bf16)",
     )
     t.add_argument(
         "--minutes",

@@ -10,10 +10,18 @@ import torch
 from safetensors.torch import load_file
 
 import costmap.train
-from costmap.grid import GRID
+from costmap.grid import GRID, INPUT_CHANNELS
 from costmap.model import load_model
 from costmap.scenes import Scene
-from costmap.train import TrainConfig, _dihedral, _lr_factor, make_batch, mouth_mask, train
+from costmap.train import (
+    TrainConfig,
+    _dihedral,
+    _lr_factor,
+    loss_weight,
+    make_batch,
+    mouth_mask,
+    train,
+)
 
 TINY = TrainConfig(samples=8 * 4, epochs=1, batch_size=8, workers=0, checkpoint_every=2, warmup=1)
 
@@ -65,6 +73,34 @@ def test_resume_refuses_other_config(tmp_path):
     del state["world_size"], state["config"]["minutes"]
     torch.save(state, ckpt)
     assert train(TINY, out, progress=False, resume=True)["step"] == TINY.total_steps
+
+
+def test_loss_weight_adds_the_weights_cell_by_cell():
+    cfg = TrainConfig(pos_weight=1.5, goal_weight=2.0, mouth_weight=4.0)
+    x = np.zeros((1, INPUT_CHANNELS, 2, 2), dtype=np.float32)
+    x[0, -1] = [[0.05, 0.2], [0.5, 0.0]]  # the goal's wide Gaussian: > 0.1 at (0, 1) and (1, 0)
+    x[0, 0] = 1.0  # other channels do not count
+    y = np.array([[[[1.0, 0.0], [1.0, 0.0]]]], dtype=np.float32)
+    mouth = np.array([[[[0.0, 0.0], [0.0, 1.0]]]], dtype=np.float32)
+    w = loss_weight(cfg, x, y, mouth)
+    assert w.dtype == torch.float32
+    assert w[0, 0].tolist() == [[1.5, 3.0], [3.5, 5.0]]
+
+
+def test_precision_is_checked_and_old_checkpoints_resume_as_float32(tmp_path):
+    with pytest.raises(ValueError, match="precision must be one of bf16, fp32, got 'fp16'"):
+        TrainConfig(precision="fp16")
+    fp32 = TrainConfig(**{**TINY.__dict__, "precision": "fp32"})
+    out = tmp_path / "w.safetensors"
+    train(fp32, out, progress=False, stop_after=2)
+    ckpt = tmp_path / "w.safetensors.ckpt"
+    state = torch.load(ckpt, weights_only=True)
+    del state["config"]["precision"]  # as written before the field existed
+    torch.save(state, ckpt)
+    with pytest.raises(ValueError, match="'precision': 'fp32'"):
+        train(TINY, out, progress=False, resume=True)  # bf16, the default
+    train(fp32, out, progress=False, resume=True)
+    assert out.is_file()
 
 
 def test_mouth_mask_surrounds_the_open_end_of_the_queue():
