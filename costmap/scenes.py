@@ -772,9 +772,8 @@ _PAPER: tuple[tuple[float, SceneParams], ...] = (
 )
 
 
-# The mixture for the limits (weights in %): the paper's families with sparse and curved
-# queues, groups by the goal and by a queue's tail added (costmap/MODEL.md: it did not keep the
-# paper's sets).
+# The mixture for the limits (weights in %; the shipped weights): the paper's families with
+# sparse and curved queues, groups by the goal and by a queue's tail added (costmap/MODEL.md).
 _LIMITS: tuple[tuple[float, SceneParams], ...] = (
     (
         # the paper's queues
@@ -783,7 +782,7 @@ _LIMITS: tuple[tuple[float, SceneParams], ...] = (
     ),
     (
         # sparse queues: gaps up to 3 m are one queue (passers-by keep 3.5 m from everyone)
-        14,
+        10,
         SceneParams(
             queue=QueueParams(n_people=(2, 9), spacing=(1.4, 3.0), lateral=0.5),
             passers_by=(0, 2),
@@ -792,7 +791,7 @@ _LIMITS: tuple[tuple[float, SceneParams], ...] = (
     ),
     (
         # curved queues, drifting up to 3 m sideways over 10 m, a little wider
-        10,
+        7,
         SceneParams(
             queue=QueueParams(n_people=(2, 14), spacing=(0.5, 2.2), lateral=0.4, bend=(0.0, 3.0)),
             passers_by=(0, 2),
@@ -801,7 +800,7 @@ _LIMITS: tuple[tuple[float, SceneParams], ...] = (
     ),
     (
         # groups, the goal behind one of them
-        14,
+        15,
         SceneParams(
             groups=GroupParams(n_groups=(1, 5), n_people=(2, 7)),
             goal_crosses_group=True,
@@ -811,7 +810,7 @@ _LIMITS: tuple[tuple[float, SceneParams], ...] = (
     ),
     (
         # groups, the goal right beside one of them (not a queue)
-        8,
+        7,
         SceneParams(
             groups=GroupParams(n_groups=(1, 5), n_people=(2, 6)),
             goal_near_group=(0.4, 1.2),
@@ -833,7 +832,7 @@ _LIMITS: tuple[tuple[float, SceneParams], ...] = (
     (
         # a group beside the head (where the U is closed) or the tail of the queue; goals up to
         # the grid's edge
-        12,
+        22,
         SceneParams(
             queue=QueueParams(n_people=(1, 10), spacing=(0.5, 2.5), bend=(0.0, 1.5)),
             groups=GroupParams(n_groups=(1, 3), n_people=(2, 5)),
@@ -845,15 +844,15 @@ _LIMITS: tuple[tuple[float, SceneParams], ...] = (
             edge_margin=0.6,
         ),
     ),
-    (4, SceneParams(passers_by=(0, 5), min_goal_distance=1.0)),
+    (3, SceneParams(passers_by=(0, 5), min_goal_distance=1.0)),
     (
-        4,
+        3,
         SceneParams(
             groups=GroupParams(n_groups=(0, 3), n_people=(2, 7)), goal=False, passers_by=(1, 4)
         ),
     ),
     (
-        4,
+        3,
         SceneParams(
             groups=GroupParams(n_groups=(1, 3), n_people=(2, 5)),
             passers_by=(1, 5),
@@ -864,11 +863,11 @@ _LIMITS: tuple[tuple[float, SceneParams], ...] = (
 )
 
 
-#: Training mixtures by name (``socialnav train --mixture``): ``paper`` made the shipped weights.
+#: Training mixtures by name (``socialnav train --mixture``): ``limits`` made the shipped weights.
 MIXTURES: dict[str, tuple[tuple[float, SceneParams], ...]] = {"paper": _PAPER, "limits": _LIMITS}
 
 
-def training_scene(rng: np.random.Generator, mixture: str = "paper") -> Scene:
+def training_scene(rng: np.random.Generator, mixture: str = "limits") -> Scene:
     """One scene from the training mixture ``mixture`` (see ``MIXTURES``)."""
     families = MIXTURES[mixture]
     weights = np.array([w for w, _ in families])

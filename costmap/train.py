@@ -62,8 +62,9 @@ class TrainConfig:
         mouth_weight: extra loss weight on the free cells of a queue's entrance (within
             ``mouth_radius`` of the walls' open end), where a false cap makes the goal unreachable.
         mouth_radius: size of that region [m].
-        mixture: the training scenes (``costmap.scenes.MIXTURES``): ``paper`` (the shipped
-            weights) or ``limits`` (sparse and curved queues, groups by the goal added).
+        mixture: the training scenes (``costmap.scenes.MIXTURES``): ``limits`` (the shipped
+            weights: sparse and curved queues, groups by the goal added) or ``paper`` (the
+            paper's families only).
         precision: ``"bf16"`` runs the network's forward pass under bfloat16 autocast (weights,
             optimiser and loss stay float32): on a CPU with AMX or AVX512-BF16 2.4× faster per
             step than ``"fp32"`` (channels-last convolutions, ``scripts/bench_train_step.py``).
@@ -88,7 +89,7 @@ class TrainConfig:
     goal_weight: float = 2.0
     mouth_weight: float = 4.0
     mouth_radius: float = 1.2
-    mixture: str = "paper"
+    mixture: str = "limits"
     precision: str = "bf16"
     minutes: float | None = None
 
@@ -137,7 +138,7 @@ def make_batch(
     size: int,
     views: int,
     mouth_radius: float = 1.2,
-    mixture: str = "paper",
+    mixture: str = "limits",
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Inputs (size, C, n, n), labels (size, 1, n, n) and queue-entrance masks (size, 1, n, n)
     of batch ``index``; the masks are 1 on free cells of a queue's entrance."""
@@ -350,7 +351,7 @@ def _train(
 
     ckpt_path = _checkpoint_path(out)
     torch.manual_seed(cfg.seed)
-    net = build(cfg.arch).to(dev, memory_format=torch.channels_last)
+    net = build(cfg.arch).to(dev).to(memory_format=torch.channels_last)
     model = net
     if world > 1:
         model = DistributedDataParallel(net, device_ids=[dev.index] if dev.type == "cuda" else None)
@@ -363,8 +364,10 @@ def _train(
             raise FileNotFoundError(msg)
         state = torch.load(ckpt_path, map_location="cpu", weights_only=True)
         # fields added to TrainConfig later are missing from older checkpoints: their defaults
-        # (checkpoints from before ``precision`` existed were trained in float32)
-        saved = {**asdict(TrainConfig()), "precision": "fp32", **state["config"]}
+        # (checkpoints from before ``precision`` and ``mixture`` existed were trained in float32
+        # on the paper's families)
+        old = {"precision": "fp32", "mixture": "paper"}
+        saved = {**asdict(TrainConfig()), **old, **state["config"]}
         if saved != asdict(cfg):
             msg = f"cannot resume: {ckpt_path} was made with {saved}, not {asdict(cfg)}"
             raise ValueError(msg)

@@ -500,9 +500,9 @@ def _parser() -> argparse.ArgumentParser:
     t.add_argument(
         "--mixture",
         choices=list(MIXTURES),
-        default="paper",
-        help="training scenes: paper (the shipped weights) or limits (sparse, curved queues, "
-        "groups by the goal; costmap/MODEL.md)",
+        default="limits",
+        help="training scenes: limits (the shipped weights; the default) or paper (the paper's "
+        "families only; costmap/MODEL.md)",
     )
     t.add_argument(
         "--precision",
