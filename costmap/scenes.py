@@ -21,6 +21,7 @@ from costmap.geometry import (
 from costmap.grid import GRID, GridSpec
 
 __all__ = [
+    "DEFAULT_MIXTURE",
     "MIXTURES",
     "SET_GROUPS",
     "TEST_SETS",
@@ -866,8 +867,11 @@ _LIMITS: tuple[tuple[float, SceneParams], ...] = (
 #: Training mixtures by name (``socialnav train --mixture``): ``limits`` made the shipped weights.
 MIXTURES: dict[str, tuple[tuple[float, SceneParams], ...]] = {"paper": _PAPER, "limits": _LIMITS}
 
+#: The mixture of the shipped weights, the default of ``socialnav train --mixture``.
+DEFAULT_MIXTURE = "limits"
 
-def training_scene(rng: np.random.Generator, mixture: str = "limits") -> Scene:
+
+def training_scene(rng: np.random.Generator, mixture: str = DEFAULT_MIXTURE) -> Scene:
     """One scene from the training mixture ``mixture`` (see ``MIXTURES``)."""
     families = MIXTURES[mixture]
     weights = np.array([w for w, _ in families])

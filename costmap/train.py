@@ -29,7 +29,14 @@ from torch.utils.data import DataLoader, IterableDataset, get_worker_info
 from costmap.grid import GRID, INPUT_CHANNELS, GridSpec, rasterize
 from costmap.model import save_weights
 from costmap.nets import build, count_parameters
-from costmap.scenes import LabelConfig, Scene, label, queue_polyline, training_scene
+from costmap.scenes import (
+    DEFAULT_MIXTURE,
+    LabelConfig,
+    Scene,
+    label,
+    queue_polyline,
+    training_scene,
+)
 
 __all__ = ["PRECISIONS", "TrainConfig", "loss_weight", "make_batch", "mouth_mask", "train"]
 
@@ -66,8 +73,8 @@ class TrainConfig:
             weights: sparse and curved queues, groups by the goal added) or ``paper`` (the
             paper's families only).
         precision: ``"bf16"`` runs the network's forward pass under bfloat16 autocast (weights,
-            optimiser and loss stay float32): on a CPU with AMX or AVX512-BF16 2.4× faster per
-            step than ``"fp32"`` (channels-last convolutions, ``scripts/bench_train_step.py``).
+            optimiser and loss stay float32) on channels-last tensors: on this CPU (AMX) the
+            network's step is 2.2× faster than ``"fp32"`` (``scripts/bench_train_step.py``).
         minutes: wall-clock training budget [min], or None. When set, the cosine decay runs on
             the fraction of the budget elapsed (warm-up included) instead of the steps, and
             training ends with the first step that finds it spent; ``samples`` and ``epochs``
@@ -89,7 +96,7 @@ class TrainConfig:
     goal_weight: float = 2.0
     mouth_weight: float = 4.0
     mouth_radius: float = 1.2
-    mixture: str = "limits"
+    mixture: str = DEFAULT_MIXTURE
     precision: str = "bf16"
     minutes: float | None = None
 
@@ -138,7 +145,7 @@ def make_batch(
     size: int,
     views: int,
     mouth_radius: float = 1.2,
-    mixture: str = "limits",
+    mixture: str = DEFAULT_MIXTURE,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Inputs (size, C, n, n), labels (size, 1, n, n) and queue-entrance masks (size, 1, n, n)
     of batch ``index``; the masks are 1 on free cells of a queue's entrance."""

@@ -383,7 +383,7 @@ def _parser() -> argparse.ArgumentParser:
     c.add_argument("--model", help="weights (.safetensors); default: the shipped model")
     c.set_defaults(func=_cmd_costmap)
 
-    from costmap.scenes import MIXTURES, SET_GROUPS, TEST_SETS
+    from costmap.scenes import DEFAULT_MIXTURE, MIXTURES, SET_GROUPS, TEST_SETS
 
     e = sub.add_parser("eval", help="success rates on the paper's test sets and past its limits")
     e.add_argument(
@@ -500,7 +500,7 @@ def _parser() -> argparse.ArgumentParser:
     t.add_argument(
         "--mixture",
         choices=list(MIXTURES),
-        default="limits",
+        default=DEFAULT_MIXTURE,
         help="training scenes: limits (the shipped weights; the default) or paper (the paper's "
         "families only; costmap/MODEL.md)",
     )
