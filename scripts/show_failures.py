@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import sys
 from pathlib import Path
 
 import matplotlib
@@ -18,6 +19,7 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 
+from costmap.errors import CostmapError
 from costmap.evaluate import evaluate_costs, plan_scene
 from costmap.grid import GRID
 from costmap.io import load_test_set
@@ -32,8 +34,12 @@ def main() -> None:
     ap.add_argument("--out", type=Path, required=True)
     ap.add_argument("--max", type=int, default=12)
     a = ap.parse_args()
-    model = load_model(a.weights)
-    scenes = load_test_set(a.set)
+    try:
+        model = load_model(a.weights)
+        scenes = load_test_set(a.set)
+    except CostmapError as e:
+        print(f"show_failures: error: {e}", file=sys.stderr)
+        sys.exit(2)
     costs = model.predict_scenes([(s.people, s.goal) for s in scenes])
     reasons = evaluate_costs(costs, scenes, workers=2).reasons
     fails = [(i, why) for i, why in enumerate(reasons) if why]
