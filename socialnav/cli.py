@@ -508,7 +508,7 @@ def _parser() -> argparse.ArgumentParser:
         "--precision",
         choices=["bf16", "fp32"],
         default="bf16",
-        help="bf16: the forward pass under bfloat16 autocast (2.4x faster steps on a CPU with "
+        help="bf16: the forward pass under bfloat16 autocast (2.2x faster steps on a CPU with "
         "AMX); fp32: all in float32 (the weights trained before it existed; default: bf16)",
     )
     t.add_argument(
