@@ -264,15 +264,19 @@ def evaluation_table(results: dict[str, dict[str, SetResult]]) -> str:
 
 
 def quick_success(net: torch.nn.Module, n: int = 100) -> dict[str, float]:
-    """Success % of a network (in training) on the first ``n`` scenes of each test set."""
+    """Success % of a network (in training) on the first ``n`` scenes of each test set, its map
+    closed as ``CostModel`` closes it."""
     from costmap.io import load_test_set
+    from costmap.model import CLOSING, _Closed
     from costmap.scenes import TEST_SETS
+
+    closed = _Closed(net, CLOSING)
 
     metrics = {}
     for name in TEST_SETS:
         scenes = load_test_set(name, n)
         x = torch.from_numpy(np.stack([rasterize(s.people, s.goal) for s in scenes]))
         with torch.inference_mode():
-            costs = torch.sigmoid(net(x))[:, 0].numpy()
+            costs = torch.sigmoid(closed(x))[:, 0].numpy()
         metrics[f"{name}_%"] = evaluate_costs(costs, scenes).success_rate
     return metrics

@@ -15,6 +15,7 @@ import numpy as np
 import torch
 from safetensors import SafetensorError
 from safetensors.torch import load_file, save_file
+from torch.nn import functional as F
 
 from costmap.errors import ModelError
 from costmap.grid import GRID, INPUT_CHANNELS, GridSpec, rasterize
@@ -50,14 +51,38 @@ def _read_arch(path: Path) -> tuple[str, dict[str, str]]:
     return arch, meta
 
 
+#: Size of the grey closing applied to the network's maps (cells; 1 turns it off).
+CLOSING = 3
+
+
+class _Closed(torch.nn.Module):
+    """``net`` followed by a grey closing of its logits: a ``size``×``size`` maximum filter, then
+    a minimum filter of the same size. It fills gaps up to ``size - 1`` cells (0.4 m) wide in a
+    wall of cost and leaves wider openings, like a queue's 0.9 m entrance, as they were; the
+    sigmoid is increasing, so closing logits closes costs the same way."""
+
+    def __init__(self, net: torch.nn.Module, size: int) -> None:
+        super().__init__()
+        self.net, self.size = net, size
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        k, p = self.size, self.size // 2
+        h = F.max_pool2d(self.net(x), k, stride=1, padding=p)
+        return -F.max_pool2d(-h, k, stride=1, padding=p)
+
+
 class CostModel:
     """A network with its weights, ready for inference on the CPU.
+
+    The network's map is closed (``closing``, default ``CLOSING``; ``_Closed``): a gap of one or
+    two cells in a wall of social cost lets a planner cut in but no robot through.
 
     Args:
         net: the network (eval mode is set here).
         arch: its architecture name.
         meta: metadata of the weights (training command, seed, metrics).
         threads: torch intra-op threads for inference; None leaves torch's setting.
+        closing: size of the grey closing (odd; 1: the network's map as it is).
     """
 
     def __init__(
@@ -67,13 +92,19 @@ class CostModel:
         meta: dict[str, str] | None = None,
         spec: GridSpec = GRID,
         threads: int | None = None,
+        closing: int = CLOSING,
     ) -> None:
+        if closing < 1 or closing % 2 == 0:
+            msg = f"closing must be an odd number of cells ≥ 1, got {closing}"
+            raise ModelError(msg)
         self.arch = arch
+        self.closing = closing
         self.meta = dict(meta or {})
         self.spec = spec
         if threads is not None:
             torch.set_num_threads(threads)
-        self._net = net.eval().to(memory_format=torch.channels_last)
+        net = net.eval().to(memory_format=torch.channels_last)
+        self._net = net if closing == 1 else _Closed(net, closing).eval()
         self._traced: torch.jit.ScriptModule | None = None
 
     def _forward(self, x: torch.Tensor) -> torch.Tensor:
@@ -119,7 +150,9 @@ class CostModel:
         return self.predict_grids(grids, batch_size)
 
 
-def load_model(path: str | Path | None = None, threads: int | None = None) -> CostModel:
+def load_model(
+    path: str | Path | None = None, threads: int | None = None, closing: int = CLOSING
+) -> CostModel:
     """Load weights written by ``save_weights`` (default: the shipped ``sunet`` weights).
 
     Raises:
@@ -141,4 +174,4 @@ def load_model(path: str | Path | None = None, threads: int | None = None) -> Co
     except RuntimeError as err:
         msg = f"{path}: weights do not fit architecture {arch!r}: {err}"
         raise ModelError(msg) from err
-    return CostModel(net, arch, meta, threads=threads)
+    return CostModel(net, arch, meta, threads=threads, closing=closing)

@@ -46,7 +46,7 @@ def test_weights_round_trip_and_traced_inference_matches_eager(tmp_path):
     torch.manual_seed(0)
     net = SocialUNet()
     save_weights(net, "sunet", tmp_path / "w.safetensors", {"command": "test"})
-    model = load_model(tmp_path / "w.safetensors")
+    model = load_model(tmp_path / "w.safetensors", closing=1)  # the network's map as it is
     assert model.arch == "sunet" and model.meta["command"] == "test"
     rng = np.random.default_rng(0)
     people = rng.uniform(-10, 10, (6, 2))
@@ -59,6 +59,31 @@ def test_weights_round_trip_and_traced_inference_matches_eager(tmp_path):
         )
     np.testing.assert_allclose(cost, eager[0, 0].numpy(), atol=1e-5)
     assert cost.shape == (120, 120) and cost.dtype == np.float32
+
+
+def test_closing_fills_gaps_of_two_cells_and_keeps_wider_openings():
+    class Fixed(torch.nn.Module):  # a network that returns one map whatever the input
+        def __init__(self, logits: torch.Tensor) -> None:
+            super().__init__()
+            self.register_buffer("logits", logits)
+
+        def forward(self, x: torch.Tensor) -> torch.Tensor:
+            return self.logits + 0.0 * x[:, :1]
+
+    logits = torch.full((1, 1, 120, 120), -5.0)
+    logits[0, 0, 60, 10:100] = 5.0  # a wall along row 60 ...
+    logits[0, 0, 60, 30:32] = -5.0  # ... with a gap of 2 cells (closed)
+    logits[0, 0, 60, 70:73] = -5.0  # ... and an opening of 3 (kept)
+    logits[0, 0, 20, 20] = 5.0  # a lone obstacle cell stays one cell
+    grids = np.zeros((1, 6, 120, 120), dtype=np.float32)
+    closed = CostModel(Fixed(logits), "sunet").predict_grids(grids)[0] >= 0.5
+    raw = CostModel(Fixed(logits), "sunet", closing=1).predict_grids(grids)[0] >= 0.5
+    assert raw.sum() == 90 - 5 + 1
+    assert closed[60, 30:32].all() and not closed[60, 70:73].any()
+    assert closed.sum() == raw.sum() + 2  # nothing else changed
+    assert closed[20, 20] and closed[19:22, 19:22].sum() == 1
+    with pytest.raises(ModelError, match="closing must be an odd number of cells ≥ 1, got 2"):
+        CostModel(SocialUNet(), "sunet", closing=2)
 
 
 def test_bad_weights_files(tmp_path):

@@ -23,18 +23,19 @@ def test_shipped_weights_are_the_default_and_documented(model):
 
 
 # Golden floors on the first 100 scenes of each set, a few points under the shipped weights'
-# check after their second epoch (costmap/MODEL.md): a regression guard, not the targets.
+# scores there with the closed map (98 / 100 / 97 / 100 / 100 / 100 / 100 / 99 / 95 / 100):
+# a regression guard, not the targets.
 FLOORS = {
-    "queue": 95.0,
-    "groups": 96.0,
-    "mixed": 93.0,
+    "queue": 96.0,
+    "groups": 97.0,
+    "mixed": 95.0,
     "spacing-1.5-2.0": 97.0,
     "spacing-2.0-2.5": 97.0,
-    "spacing-2.5-3.0": 96.0,
+    "spacing-2.5-3.0": 97.0,
     "curved": 97.0,
-    "goal-groups": 96.0,
-    "queue-groups": 87.0,
-    "passers-by": 97.0,
+    "goal-groups": 97.0,
+    "queue-groups": 92.0,
+    "passers-by": 98.0,
 }
 
 
@@ -46,18 +47,31 @@ def test_shipped_weights_keep_their_success_on_100_scenes(model, name):
     assert result.success_rate >= FLOORS[name], result.failures()
 
 
-def test_shipped_weights_beat_the_paper_on_queues_and_mixed_scenes(model):
+def test_shipped_weights_beat_the_paper_on_its_three_sets(model):
     # the paper's three sets in full (400 / 300 / 300 scenes, as `socialnav eval`): the shipped
-    # weights score 99 / 98.33 / 98 against the paper's 95.75 / 98.67 / 97.33 (groups: one scene
-    # short); the project's target of 99.5 on each is not met yet (costmap/MODEL.md)
+    # weights score 99 / 99 / 99 against the paper's 95.75 / 98.67 / 97.33; the project's target
+    # of 99.5 on each is not met yet (costmap/MODEL.md)
     from costmap.evaluate import PAPER_SUCCESS, run_evaluation
 
     results = run_evaluation(["queue", "groups", "mixed"], {"ours": model})
     for name, res in results.items():
-        assert res["ours"].success_rate >= 98.0, (name, res["ours"].failures())
+        assert res["ours"].success_rate >= 98.5, (name, res["ours"].failures())
+        assert res["ours"].success_rate > PAPER_SUCCESS[name]
         assert res["no social map"].success_rate < 10.0  # the criteria bite
-    for name in ("queue", "mixed"):
-        assert results[name]["ours"].success_rate > PAPER_SUCCESS[name]
+
+
+def test_closing_is_what_lifts_the_paper_sets(model):
+    # without the closing the same weights fail 15 of the paper's 1,000 scenes, with it 10
+    # (queue 4 either way; groups 5 → 3, mixed 6 → 3)
+    raw = load_model(closing=1)
+    for name, n_raw, n_closed in (("groups", 5, 3), ("mixed", 6, 3)):
+        scenes = load_test_set(name)
+        pairs = [(s.people, s.goal) for s in scenes]
+        fails = [
+            sum(1 for r in evaluate_costs(m.predict_scenes(pairs), scenes, workers=2).reasons if r)
+            for m in (raw, model)
+        ]
+        assert fails == [n_raw, n_closed], name
 
 
 def test_costs_are_rotation_consistent(model):
