@@ -54,21 +54,32 @@ def _read_arch(path: Path) -> tuple[str, dict[str, str]]:
 #: Size of the grey closing applied to the network's maps (cells; 1 turns it off).
 CLOSING = 3
 
+#: Cells along the grid's edge left as the network made them by the closing (0.4 m).
+CLOSING_BORDER = 2
+
 
 class _Closed(torch.nn.Module):
     """``net`` followed by a grey closing of its logits: a ``size``×``size`` maximum filter, then
     a minimum filter of the same size. It fills gaps up to ``size - 1`` cells (0.4 m) wide in a
     wall of cost and leaves wider openings, like a queue's 0.9 m entrance, as they were; the
-    sigmoid is increasing, so closing logits closes costs the same way."""
+    sigmoid is increasing, so closing logits closes costs the same way.
+
+    The outermost ``CLOSING_BORDER`` cells keep the network's values: there the filters see only
+    the grid's side of a cell, and a queue leaving the grid has its entrance at the edge, often
+    only faintly open (the demo's mixed scene: closed there, it had no path)."""
 
     def __init__(self, net: torch.nn.Module, size: int) -> None:
         super().__init__()
         self.net, self.size = net, size
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
-        k, p = self.size, self.size // 2
-        h = F.max_pool2d(self.net(x), k, stride=1, padding=p)
-        return -F.max_pool2d(-h, k, stride=1, padding=p)
+        k, p, b = self.size, self.size // 2, CLOSING_BORDER
+        logits = self.net(x)
+        h = F.max_pool2d(logits, k, stride=1, padding=p)
+        closed = -F.max_pool2d(-h, k, stride=1, padding=p)
+        inner = torch.zeros_like(logits, dtype=torch.bool)
+        inner[..., b:-b, b:-b] = True
+        return torch.where(inner, closed, logits)
 
 
 class CostModel:

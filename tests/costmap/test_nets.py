@@ -82,6 +82,14 @@ def test_closing_fills_gaps_of_two_cells_and_keeps_wider_openings():
     assert closed[60, 30:32].all() and not closed[60, 70:73].any()
     assert closed.sum() == raw.sum() + 2  # nothing else changed
     assert closed[20, 20] and closed[19:22, 19:22].sum() == 1
+    # the outermost two cells keep the network's map: a 1-cell gap there stays open
+    edge = torch.full((1, 1, 120, 120), -5.0)
+    edge[0, 0, 1, 10:20] = 5.0
+    edge[0, 0, 1, 15] = -5.0
+    edge[0, 0, 5, 10:20] = 5.0
+    edge[0, 0, 5, 15] = -5.0
+    closed = CostModel(Fixed(edge), "sunet").predict_grids(grids)[0] >= 0.5
+    assert not closed[1, 15] and closed[5, 15]
     with pytest.raises(ModelError, match="closing must be an odd number of cells ≥ 1, got 2"):
         CostModel(SocialUNet(), "sunet", closing=2)
 

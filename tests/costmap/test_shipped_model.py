@@ -82,3 +82,14 @@ def test_costs_are_rotation_consistent(model):
     b = model.predict(scene.people @ turn.T, scene.goal @ turn.T)
     agree = np.mean((a >= 0.5) == (np.rot90(b, 1) >= 0.5))
     assert agree > 0.99
+
+
+def test_every_demo_scene_follows_the_norms(model):
+    # the hand-placed scenes of `make demo`, the mixed one with its queue's entrance near the
+    # grid's edge (where the closing leaves the network's map as it is)
+    from costmap.evaluate import check_path, plan_scene
+    from socialnav.demo import DEMO_SCENES
+
+    for key, (_, scene) in DEMO_SCENES.items():
+        cost = model.predict(scene.people, scene.goal)
+        assert check_path(plan_scene(cost, scene), scene) == "", key
