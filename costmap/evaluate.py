@@ -267,11 +267,10 @@ def quick_success(net: torch.nn.Module, n: int = 100) -> dict[str, float]:
     """Success % of a network (in training) on the first ``n`` scenes of each test set, its map
     closed as ``CostModel`` closes it."""
     from costmap.io import load_test_set
-    from costmap.model import CLOSING, _Closed
+    from costmap.model import CLOSING, ClosedNet
     from costmap.scenes import TEST_SETS
 
-    closed = _Closed(net, CLOSING)
-
+    closed = ClosedNet(net, CLOSING)
     metrics = {}
     for name in TEST_SETS:
         scenes = load_test_set(name, n)

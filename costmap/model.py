@@ -21,7 +21,7 @@ from costmap.errors import ModelError
 from costmap.grid import GRID, INPUT_CHANNELS, GridSpec, rasterize
 from costmap.nets import ARCHS, build
 
-__all__ = ["DEFAULT_WEIGHTS", "CostModel", "load_model", "save_weights"]
+__all__ = ["CLOSING", "DEFAULT_WEIGHTS", "ClosedNet", "CostModel", "load_model", "save_weights"]
 
 DEFAULT_WEIGHTS = Path(__file__).resolve().parent / "weights" / "sunet.safetensors"
 
@@ -58,7 +58,7 @@ CLOSING = 3
 CLOSING_BORDER = 2
 
 
-class _Closed(torch.nn.Module):
+class ClosedNet(torch.nn.Module):
     """``net`` followed by a grey closing of its logits: a ``size``×``size`` maximum filter, then
     a minimum filter of the same size. It fills gaps up to ``size - 1`` cells (0.4 m) wide in a
     wall of cost and leaves wider openings, like a queue's 0.9 m entrance, as they were; the
@@ -68,24 +68,27 @@ class _Closed(torch.nn.Module):
     the grid's side of a cell, and a queue leaving the grid has its entrance at the edge, often
     only faintly open (the demo's mixed scene: closed there, it had no path)."""
 
-    def __init__(self, net: torch.nn.Module, size: int) -> None:
+    def __init__(self, net: torch.nn.Module, size: int, cells: int = GRID.size) -> None:
         super().__init__()
         self.net, self.size = net, size
+        self.inner: torch.Tensor
+        b = CLOSING_BORDER
+        inner = torch.zeros(1, 1, cells, cells, dtype=torch.bool)
+        inner[..., b:-b, b:-b] = True
+        self.register_buffer("inner", inner, persistent=False)  # a constant of the traced graph
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
-        k, p, b = self.size, self.size // 2, CLOSING_BORDER
+        k, p = self.size, self.size // 2
         logits = self.net(x)
         h = F.max_pool2d(logits, k, stride=1, padding=p)
         closed = -F.max_pool2d(-h, k, stride=1, padding=p)
-        inner = torch.zeros_like(logits, dtype=torch.bool)
-        inner[..., b:-b, b:-b] = True
-        return torch.where(inner, closed, logits)
+        return torch.where(self.inner, closed, logits)
 
 
 class CostModel:
     """A network with its weights, ready for inference on the CPU.
 
-    The network's map is closed (``closing``, default ``CLOSING``; ``_Closed``): a gap of one or
+    The network's map is closed (``closing``, default ``CLOSING``; ``ClosedNet``): a gap of one or
     two cells in a wall of social cost lets a planner cut in but no robot through.
 
     Args:
@@ -109,13 +112,12 @@ class CostModel:
             msg = f"closing must be an odd number of cells ≥ 1, got {closing}"
             raise ModelError(msg)
         self.arch = arch
-        self.closing = closing
         self.meta = dict(meta or {})
         self.spec = spec
         if threads is not None:
             torch.set_num_threads(threads)
         net = net.eval().to(memory_format=torch.channels_last)
-        self._net = net if closing == 1 else _Closed(net, closing).eval()
+        self._net = net if closing == 1 else ClosedNet(net, closing, spec.size).eval()
         self._traced: torch.jit.ScriptModule | None = None
 
     def _forward(self, x: torch.Tensor) -> torch.Tensor:
