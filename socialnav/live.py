@@ -292,8 +292,7 @@ def run_live(
             f"{proc.world}" + ("" if calibration is not None else ", camera placed by TF") + ")"
         )
         source = _LiveSource(sync, mw, topics, stop)
-        # pipeline.FrameSource declares time_jumps a settable attribute; only read, a property here
-        run_frames(source, proc, sinks, max_frames=max_frames, source_stage="wait")  # type: ignore[arg-type]
+        run_frames(source, proc, sinks, max_frames=max_frames, source_stage="wait")
         time.sleep(0.3)  # let the publishers send the last maps
     finally:
         if rerun is not None:

@@ -324,9 +324,14 @@ class FrameSource(Protocol):
     """Synchronised frames with the TF buffer that places them (a ``Recording``, or a live
     ``MessageSync`` behind a generator); ``time_jumps`` counts restarts of its clock."""
 
-    tf: TfBuffer
-    skipped: Counter[str]
-    time_jumps: int
+    @property
+    def tf(self) -> TfBuffer: ...
+
+    @property
+    def skipped(self) -> Counter[str]: ...
+
+    @property
+    def time_jumps(self) -> int: ...
 
     def frames(self) -> Iterable[SensorFrame]: ...
 
