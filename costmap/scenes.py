@@ -778,12 +778,30 @@ _PAPER: tuple[tuple[float, SceneParams], ...] = (
 _LIMITS: tuple[tuple[float, SceneParams], ...] = (
     (
         # the paper's queues
-        16,
+        12,
         SceneParams(queue=QueueParams(n_people=(1, 15)), passers_by=(0, 3), min_goal_distance=1.5),
     ),
     (
+        # short queues (1-3) alone: two people in line at the goal are a queue, not a pair
+        5,
+        SceneParams(queue=QueueParams(n_people=(1, 3)), passers_by=(0, 2), min_goal_distance=1.5),
+    ),
+    (
+        # short queues (1-4) with small groups by the head: the shape of a pair or a trio at the
+        # goal decides queue or group
+        6,
+        SceneParams(
+            queue=QueueParams(n_people=(1, 4), spacing=(0.5, 2.0)),
+            groups=GroupParams(n_groups=(1, 3), n_people=(2, 3)),
+            passers_by=(0, 2),
+            min_goal_distance=1.5,
+            goal_group_clearance=1.0,
+            group_near_goal=3.0,
+        ),
+    ),
+    (
         # sparse queues: gaps up to 3 m are one queue (passers-by keep 3.5 m from everyone)
-        10,
+        7,
         SceneParams(
             queue=QueueParams(n_people=(2, 9), spacing=(1.4, 3.0), lateral=0.5),
             passers_by=(0, 2),
@@ -792,7 +810,7 @@ _LIMITS: tuple[tuple[float, SceneParams], ...] = (
     ),
     (
         # curved queues, drifting up to 3 m sideways over 10 m, a little wider
-        7,
+        5,
         SceneParams(
             queue=QueueParams(n_people=(2, 14), spacing=(0.5, 2.2), lateral=0.4, bend=(0.0, 3.0)),
             passers_by=(0, 2),
@@ -810,8 +828,19 @@ _LIMITS: tuple[tuple[float, SceneParams], ...] = (
         ),
     ),
     (
+        # pairs talking, the goal behind one of them: a pair in line with the goal beyond 1 m
+        # is a group, not a queue of two
+        5,
+        SceneParams(
+            groups=GroupParams(n_groups=(1, 3), n_people=(2, 2)),
+            goal_crosses_group=True,
+            passers_by=(0, 2),
+            goal_group_clearance=1.0,
+        ),
+    ),
+    (
         # groups, the goal right beside one of them (not a queue)
-        7,
+        6,
         SceneParams(
             groups=GroupParams(n_groups=(1, 5), n_people=(2, 6)),
             goal_near_group=(0.4, 1.2),
@@ -821,7 +850,7 @@ _LIMITS: tuple[tuple[float, SceneParams], ...] = (
     ),
     (
         # queues and groups anywhere
-        14,
+        12,
         SceneParams(
             queue=QueueParams(n_people=(1, 10), spacing=(0.5, 2.0)),
             groups=GroupParams(n_groups=(1, 4), n_people=(2, 7)),
@@ -845,15 +874,15 @@ _LIMITS: tuple[tuple[float, SceneParams], ...] = (
             edge_margin=0.6,
         ),
     ),
-    (3, SceneParams(passers_by=(0, 5), min_goal_distance=1.0)),
+    (2, SceneParams(passers_by=(0, 5), min_goal_distance=1.0)),
     (
-        3,
+        2,
         SceneParams(
             groups=GroupParams(n_groups=(0, 3), n_people=(2, 7)), goal=False, passers_by=(1, 4)
         ),
     ),
     (
-        3,
+        1,
         SceneParams(
             groups=GroupParams(n_groups=(1, 3), n_people=(2, 5)),
             passers_by=(1, 5),

@@ -96,7 +96,9 @@ def _scenes() -> dict[str, tuple[str, Scene]]:
             groups=tuple(tuple(range(sizes[i], sizes[i + 1])) for i in range(len(groups))),
         ),
     )
-    g, queue = _queue((6.0, 6.0), 100.0, 5)
+    # the tail 2.2 m inside the grid's edge: a queue's entrance in the grid's last metre can come
+    # out sealed (costmap/MODEL.md, limits)
+    g, queue = _queue((6.0, 5.0), 100.0, 5)
     grp = _group((3.0, 3.5), 3, 0.75, 0.2)
     passer = np.array([[-6.0, -3.0]])
     people = np.vstack([queue, grp, passer])

@@ -2,9 +2,17 @@ import numpy as np
 import pytest
 
 from costmap.errors import SceneError
-from costmap.geometry import convex_region, inside_convex, polyline_nearest, region_distance
+from costmap.geometry import (
+    convex_region,
+    densify,
+    inside_convex,
+    path_enters_region,
+    polyline_nearest,
+    region_distance,
+)
 from costmap.grid import GRID
 from costmap.scenes import (
+    MIXTURES,
     SET_GROUPS,
     TEST_SETS,
     GroupParams,
@@ -262,3 +270,34 @@ def test_labels_turn_with_the_scene():
     turn = np.array([[0.0, -1.0], [1.0, 0.0]])
     turned = Scene(s.people @ turn.T, s.goal @ turn.T, s.queue, s.groups)
     assert np.array_equal(label(s), np.rot90(label(turned), 1))
+
+
+def _families(pred):
+    return [p for _, p in MIXTURES["limits"] if pred(p)]
+
+
+def test_limits_mixture_weights_are_percent():
+    assert sum(w for w, _ in MIXTURES["limits"]) == pytest.approx(100.0)
+
+
+def test_limits_pairs_stand_across_the_goal_line_and_never_as_a_queue_of_two():
+    (params,) = _families(lambda p: p.groups is not None and p.groups.n_people == (2, 2))
+    rng = np.random.default_rng(3)
+    for _ in range(30):
+        s = sample_scene(rng, params)
+        assert not s.queue and s.groups and all(len(g) == 2 for g in s.groups)
+        line = densify(np.vstack([np.zeros(2), s.goal]), 0.05)
+        hulls = [convex_region(s.people[list(g)]) for g in s.groups]
+        assert any(path_enters_region(line, h) for h in hulls)
+        assert not any(_reads_as_queue(s.goal, s.people[list(g)]) for g in s.groups)
+
+
+def test_limits_short_queues_have_a_small_group_by_the_head():
+    (params,) = _families(lambda p: p.queue is not None and p.queue.n_people == (1, 4))
+    rng = np.random.default_rng(4)
+    for _ in range(30):
+        s = sample_scene(rng, params)
+        assert 1 <= len(s.queue) <= 4 and 1 <= len(s.groups) <= 3
+        assert all(2 <= len(g) <= 3 for g in s.groups)
+        hull = convex_region(s.people[list(s.groups[0])])
+        assert region_distance(s.goal[None], hull)[0] <= 3.0 + 1e-9

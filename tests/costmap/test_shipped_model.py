@@ -23,18 +23,18 @@ def test_shipped_weights_are_the_default_and_documented(model):
 
 
 # Golden floors on the first 100 scenes of each set, a few points under the shipped weights'
-# scores there with the closed map (98 / 100 / 97 / 100 / 100 / 100 / 100 / 99 / 95 / 100):
+# scores there with the closed map (99 / 99 / 100 / 100 / 100 / 99 / 100 / 98 / 99 / 100):
 # a regression guard, not the targets.
 FLOORS = {
     "queue": 96.0,
     "groups": 97.0,
-    "mixed": 95.0,
+    "mixed": 97.0,
     "spacing-1.5-2.0": 97.0,
     "spacing-2.0-2.5": 97.0,
     "spacing-2.5-3.0": 97.0,
     "curved": 97.0,
-    "goal-groups": 97.0,
-    "queue-groups": 92.0,
+    "goal-groups": 95.0,
+    "queue-groups": 95.0,
     "passers-by": 98.0,
 }
 
@@ -49,8 +49,8 @@ def test_shipped_weights_keep_their_success_on_100_scenes(model, name):
 
 def test_shipped_weights_beat_the_paper_on_its_three_sets(model):
     # the paper's three sets in full (400 / 300 / 300 scenes, as `socialnav eval`): the shipped
-    # weights score 99 / 99 / 99 against the paper's 95.75 / 98.67 / 97.33; the project's target
-    # of 99.5 on each is not met yet (costmap/MODEL.md)
+    # weights score 99.5 / 99 / 100 against the paper's 95.75 / 98.67 / 97.33; the project's
+    # target of 99.5 on each is not met on groups yet (costmap/MODEL.md)
     from costmap.evaluate import PAPER_SUCCESS, run_evaluation
 
     results = run_evaluation(["queue", "groups", "mixed"], {"ours": model})
@@ -60,11 +60,11 @@ def test_shipped_weights_beat_the_paper_on_its_three_sets(model):
         assert res["no social map"].success_rate < 10.0  # the criteria bite
 
 
-def test_closing_is_what_lifts_the_paper_sets(model):
-    # without the closing the same weights fail 15 of the paper's 1,000 scenes, with it 10
-    # (queue 4 either way; groups 5 → 3, mixed 6 → 3)
+def test_closing_is_what_lifts_the_queue_sets(model):
+    # without the closing the same weights fail 9 scenes of these three sets, with it 4
+    # (queue 3 → 2, mixed 1 → 0, queue-groups 5 → 2; groups 3 either way)
     raw = load_model(closing=1)
-    for name, n_raw, n_closed in (("groups", 5, 3), ("mixed", 6, 3)):
+    for name, n_raw, n_closed in (("queue", 3, 2), ("mixed", 1, 0), ("queue-groups", 5, 2)):
         scenes = load_test_set(name)
         pairs = [(s.people, s.goal) for s in scenes]
         fails = [
