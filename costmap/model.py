@@ -66,7 +66,8 @@ class ClosedNet(torch.nn.Module):
 
     The outermost ``CLOSING_BORDER`` cells keep the network's values: there the filters see only
     the grid's side of a cell, and a queue leaving the grid has its entrance at the edge, often
-    only faintly open (the demo's mixed scene: closed there, it had no path)."""
+    only faintly open (closed there, the previous weights found no path into the demo's mixed
+    scene)."""
 
     def __init__(self, net: torch.nn.Module, size: int, cells: int = GRID.size) -> None:
         super().__init__()

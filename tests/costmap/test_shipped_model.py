@@ -85,8 +85,8 @@ def test_costs_are_rotation_consistent(model):
 
 
 def test_every_demo_scene_follows_the_norms(model):
-    # the hand-placed scenes of `make demo`, the mixed one with its queue's entrance near the
-    # grid's edge (where the closing leaves the network's map as it is)
+    # the hand-placed scenes of `make demo` (the mixed one's tail 2.2 m inside the grid's edge: an
+    # entrance in the last metre can come out sealed, costmap/MODEL.md)
     from costmap.evaluate import check_path, plan_scene
     from socialnav.demo import DEMO_SCENES
 
