@@ -365,38 +365,10 @@ class _Placement:
         return tuple(range(start, len(self.people)))
 
 
-#: Two people at most this far apart stand as close as a group's members (``GroupParams``) [m].
-PAIR_GAP = 1.5
-
-#: A queue of two that close has its first within this of the goal (the paper's widest spacing
-#: with a little of its sideways spread) [m]; farther, the two read as a pair talking.
-PAIR_QUEUE_REACH = 1.6
-
-
-def _reads_as_pair(people: np.ndarray) -> bool:
-    """Whether two queued people (relative to the goal) stand like a pair talking: at most
-    ``PAIR_GAP`` apart and both farther than ``PAIR_QUEUE_REACH`` from the goal. The rule
-    (``costmap/MODEL.md``): no scene calls such a pair a queue."""
-    return bool(
-        len(people) == 2
-        and np.linalg.norm(people[0] - people[1]) <= PAIR_GAP
-        and np.linalg.norm(people, axis=1).min() > PAIR_QUEUE_REACH
-    )
-
-
 def _queue_shape(rng: np.random.Generator, qp: QueueParams) -> np.ndarray:
-    """Queued people relative to the goal, axis along +x: (n, 2); never a queue of two that
-    reads as a pair (``_reads_as_pair``: drawn again; independent gaps make that rare)."""
-    for _ in range(_MAX_TRIES):
-        people = _queue_shape_once(rng, qp)
-        if not _reads_as_pair(people):
-            return people
-    msg = f"{qp}: every queue drawn is a pair standing more than {PAIR_QUEUE_REACH} m from the goal"
-    raise SceneError(msg)
+    """Queued people relative to the goal, axis along +x: (n, 2).
 
-
-def _queue_shape_once(rng: np.random.Generator, qp: QueueParams) -> np.ndarray:
-    """A curved axis is the circular arc tangent to +x at the goal that drifts ``b`` sideways 10 m
+    A curved axis is the circular arc tangent to +x at the goal that drifts ``b`` sideways 10 m
     along x (radius (100 + b²) / 2b); people stand at their arc length along it, each moved
     ``lateral`` at most along the arc's normal.
     """
@@ -847,7 +819,7 @@ _LIMITS: tuple[tuple[float, SceneParams], ...] = (
     ),
     (
         # groups, the goal behind one of them
-        13,
+        15,
         SceneParams(
             groups=GroupParams(n_groups=(1, 5), n_people=(2, 7)),
             goal_crosses_group=True,
@@ -858,7 +830,7 @@ _LIMITS: tuple[tuple[float, SceneParams], ...] = (
     (
         # pairs talking, the goal behind one of them: a pair in line with the goal beyond 1 m
         # is a group, not a queue of two
-        7,
+        5,
         SceneParams(
             groups=GroupParams(n_groups=(1, 3), n_people=(2, 2)),
             goal_crosses_group=True,

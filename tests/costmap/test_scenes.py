@@ -20,8 +20,6 @@ from costmap.scenes import (
     QueueParams,
     Scene,
     SceneParams,
-    _queue_shape,
-    _reads_as_pair,
     _reads_as_queue,
     generate_test_set,
     label,
@@ -231,27 +229,6 @@ def test_pair_in_line_with_the_goal_reads_as_a_queue():
     assert not _reads_as_queue(goal, np.array([[0.5, -0.6], [0.5, 0.6]]))  # side by side
     assert not _reads_as_queue(goal, np.array([[1.5, 0.0], [2.5, 0.0]]))  # 1.5 m away
     assert not _reads_as_queue(goal, np.array([[0.5, 0.0], [1.5, 0.0], [1.0, 1.0]]))  # a trio
-
-
-def test_a_close_pair_far_from_the_goal_reads_as_a_pair():
-    # relative to the goal: 1.5 m apart at most and both farther than 1.6 m
-    assert _reads_as_pair(np.array([[1.7, 0.0], [3.1, 0.0]]))
-    assert not _reads_as_pair(np.array([[1.6, 0.0], [3.1, 0.0]]))  # the first 1.6 m: a queue
-    assert not _reads_as_pair(np.array([[1.7, 0.0], [3.3, 0.0]]))  # 1.6 m apart: a sparse queue
-    assert not _reads_as_pair(np.array([[1.7, 0.0], [2.7, 0.0], [3.7, 0.0]]))  # three queue
-
-
-def test_no_queue_of_two_stands_like_a_pair():
-    # the queues most often drawn so: two people, spacing up to 2 m (the first's distance too)
-    qp = QueueParams(n_people=(2, 2), spacing=(0.5, 2.0))
-    rng = np.random.default_rng(5)
-    shapes = [_queue_shape(rng, qp) for _ in range(300)]
-    assert not any(_reads_as_pair(p) for p in shapes)
-    gaps = [np.linalg.norm(p[0] - p[1]) for p in shapes]
-    first = [np.linalg.norm(p, axis=1).min() for p in shapes]
-    # still far queues with a wide gap and close pairs near the goal
-    assert any(g > 1.5 and f > 1.6 for g, f in zip(gaps, first))
-    assert any(g <= 1.5 and f <= 1.6 for g, f in zip(gaps, first))
 
 
 def test_goal_groups_put_the_goal_beside_a_group_never_a_queue_of_two():
