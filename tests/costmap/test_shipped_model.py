@@ -22,6 +22,21 @@ def test_shipped_weights_are_the_default_and_documented(model):
     assert "'seed': 0" in model.meta["config"]
 
 
+def test_baseline_is_the_papers_recipe_on_the_same_data_and_budget(model):
+    # the README's baseline column: the paper's network and recipe (plain BCE, Adam 1e-3, batch
+    # 32), our data and loop, the shipped weights' wall-clock budget
+    from ast import literal_eval
+
+    ours = literal_eval(model.meta["config"])
+    paper = load_model(DEFAULT_WEIGHTS.parent / "paper.safetensors")
+    theirs = literal_eval(paper.meta["config"])
+    assert paper.arch == "paper" and theirs["arch"] == "paper"
+    assert (theirs["batch_size"], theirs["lr"]) == (32, 1e-3)
+    assert (theirs["pos_weight"], theirs["goal_weight"], theirs["mouth_weight"]) == (1, 0, 0)
+    for key in ("minutes", "mixture", "views", "precision", "seed", "workers"):
+        assert theirs[key] == ours[key], key
+
+
 # Golden floors on the first 100 scenes of each set, a few points under the shipped weights'
 # scores there with the closed map (99 / 99 / 100 / 100 / 100 / 99 / 100 / 98 / 99 / 100):
 # a regression guard, not the targets.
