@@ -93,7 +93,13 @@ class SocialUNet(nn.Module):
         self.head = nn.Conv2d(c1, 16, 1)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
-        h1 = F.relu(self.stem(F.relu(self.fold(F.pixel_unshuffle(x, 4)))))
+        # the fold is a 1×1 convolution of the 4×4-unshuffled input, computed as the 4×4 stride-4
+        # convolution it equals (same parameters: unshuffled channel c·16 + 4i + j is input
+        # channel c at offset (i, j)); pixel_unshuffle of a channels-last batch cost a fifth of
+        # a CPU training step
+        c1 = self.fold.out_channels
+        fold = self.fold.weight.view(c1, INPUT_CHANNELS, 4, 4)
+        h1 = F.relu(self.stem(F.relu(F.conv2d(x, fold, self.fold.bias, stride=4))))
         h2 = F.relu(self.enc2(F.relu(self.down1(h1))))
         h3 = self.mid(F.relu(self.down2(h2)))
         u2 = F.interpolate(self.up2(h3), size=h2.shape[-2:], mode="bilinear", align_corners=False)

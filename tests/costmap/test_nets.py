@@ -37,6 +37,25 @@ def test_paper_net_sees_the_papers_colour_encoding():
     assert img[:, 7, 7].tolist() == [1.0, 0.0, 1.0]
 
 
+def test_sunet_folds_each_4x4_cell_as_the_1x1_convolution_of_its_unshuffled_channels():
+    # the fold is computed as a stride-4 convolution; it must equal the documented 1×1
+    # convolution of pixel_unshuffle(x, 4), whose channel c·16 + 4i + j is channel c at (i, j)
+    torch.manual_seed(0)
+    net = SocialUNet().eval()
+    seen = {}
+    net.stem.register_forward_pre_hook(lambda module, inputs: seen.update(h=inputs[0]))
+    x = torch.rand(2, INPUT_CHANNELS, 120, 120)
+    with torch.no_grad():
+        net(x)
+        expected = torch.relu(net.fold(torch.nn.functional.pixel_unshuffle(x, 4)))
+        # one cell by hand: output cell (3, 5) reads input rows 12–15, columns 20–23
+        w = net.fold.weight[:, :, 0, 0]
+        cell = x[0, :, 12:16, 20:24].reshape(-1)  # channel-major, then row, then column
+        by_hand = torch.relu(w @ cell + net.fold.bias)
+    torch.testing.assert_close(seen["h"], expected, rtol=1e-5, atol=1e-5)
+    torch.testing.assert_close(seen["h"][0, :, 3, 5], by_hand, rtol=1e-5, atol=1e-5)
+
+
 def test_unknown_architecture():
     with pytest.raises(ValueError, match="unknown architecture 'resnet'"):
         build("resnet")
