@@ -163,11 +163,14 @@ def make_batch(
             ys.append(_dihedral(y, int(k)))
             ms.append(_dihedral(m, int(k)))
     order = rng.permutation(len(xs))[:size]
-    return (
-        np.ascontiguousarray(np.stack(xs)[order], dtype=np.float32),
-        np.ascontiguousarray(np.stack(ys)[order], dtype=np.float32),
-        np.ascontiguousarray(np.stack(ms)[order], dtype=np.float32),
+    # each view copied once, straight into its batch slot (stacking, then indexing, copied the
+    # batch twice: a quarter of the generator's time)
+    x_out, y_out, m_out = (
+        np.empty((size, *parts[0].shape), dtype=np.float32) for parts in (xs, ys, ms)
     )
+    for j, i in enumerate(order):
+        x_out[j], y_out[j], m_out[j] = xs[i], ys[i], ms[i]
+    return x_out, y_out, m_out
 
 
 class _Batches(IterableDataset):
