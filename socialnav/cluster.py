@@ -34,7 +34,7 @@ from typing import Any
 from socialnav.config import Config
 from socialnav.replay import ReplayWorker, Runner, _Job
 
-__all__ = ["ClusterError", "ray_runner"]
+__all__ = ["ClusterError", "actor_plan", "ray_runner"]
 
 INSTALL = "pip install 'socialnav[cluster]'"
 
@@ -161,6 +161,36 @@ def ray_runner(address: str | None, *, actors: int | None = None, threads: int =
     return run
 
 
+def actor_plan(
+    resources: dict[str, float], device: str, threads: int, actors: int | None, jobs: int
+) -> tuple[int, int, str]:
+    """How many actors, the GPUs each asks Ray for, and the device each runs on.
+
+    ``cpu``: CPU actors, ``threads`` CPUs each (default one per ``threads`` of the cluster's CPUs).
+    ``cuda``: one GPU per actor (Ray gives it one and hides the others, so it runs on ``cuda``),
+    at most as many actors as the cluster has GPUs. ``auto``: ``cuda`` on a cluster with GPUs,
+    else ``cpu``. Never more actors than ``jobs``.
+
+    Raises:
+        ClusterError: ``cuda`` on a cluster without GPUs, or ``cuda:N`` (a GPU of one machine).
+    """
+    gpus = int(resources.get("GPU", 0))
+    if device.startswith("cuda:"):
+        msg = (
+            f"--device {device} names a GPU of one machine; with --ray each actor gets a GPU "
+            "of its own from Ray: use --device cuda"
+        )
+        raise ClusterError(msg)
+    if device == "cuda" and gpus == 0:
+        msg = "--device cuda: the Ray cluster has no GPUs (ray status lists its resources)"
+        raise ClusterError(msg)
+    on_gpu = device == "cuda" or (device == "auto" and gpus > 0)
+    n = max(1, min(jobs, actors or int(resources.get("CPU", 1)) // threads))
+    if on_gpu:
+        n = min(n, gpus)
+    return n, int(on_gpu), "cuda" if on_gpu else "cpu"
+
+
 def _run(
     work: list[_Job], cfg: Config, address: str | None, actors: int | None, threads: int
 ) -> Iterator[tuple[_Job, dict[str, Any]]]:
@@ -168,9 +198,11 @@ def _run(
         return
     ray = _connect(address)
     try:
-        remote = ray.remote(num_cpus=threads, max_restarts=0)(_Actor)
-        cpus = int(ray.cluster_resources().get("CPU", 1))
-        n = max(1, min(len(work), actors or max(1, cpus // threads)))
+        n, gpus, device = actor_plan(
+            ray.cluster_resources(), cfg.device, threads, actors, len(work)
+        )
+        cfg = replace(cfg, device=device)
+        remote = ray.remote(num_cpus=threads, num_gpus=gpus, max_restarts=0)(_Actor)
         pool = [remote.remote(cfg, threads) for _ in range(n)]
         out_root = work[0].out
         while out_root.parent != out_root and not out_root.exists():

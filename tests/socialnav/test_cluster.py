@@ -103,6 +103,45 @@ def test_replay_on_a_ray_cluster_equals_a_local_run(tmp_path, recordings, head):
     assert "site/broken.bag" in run.stdout and "failed:" in run.stdout
 
 
+def test_actor_plan_gives_each_gpu_actor_one_gpu():
+    from socialnav.cluster import ClusterError, actor_plan
+
+    cluster = {"CPU": 16.0, "GPU": 2.0}
+    # CPU actors: one per `threads` CPUs, never more than the recordings or --jobs
+    assert actor_plan(cluster, "cpu", 1, None, 40) == (16, 0, "cpu")
+    assert actor_plan(cluster, "cpu", 3, None, 40) == (5, 0, "cpu")
+    assert actor_plan(cluster, "cpu", 1, None, 3) == (3, 0, "cpu")
+    assert actor_plan(cluster, "cpu", 1, 4, 40) == (4, 0, "cpu")
+    # GPU actors: one GPU each, so at most one actor per GPU, each on the GPU Ray gave it
+    assert actor_plan(cluster, "cuda", 1, None, 40) == (2, 1, "cuda")
+    assert actor_plan(cluster, "cuda", 1, 8, 40) == (2, 1, "cuda")
+    assert actor_plan(cluster, "cuda", 1, None, 1) == (1, 1, "cuda")
+    assert actor_plan(cluster, "auto", 1, None, 40) == (2, 1, "cuda")
+    assert actor_plan({"CPU": 2.0}, "auto", 1, None, 40) == (2, 0, "cpu")
+    with pytest.raises(ClusterError, match="--device cuda: the Ray cluster has no GPUs"):
+        actor_plan({"CPU": 2.0}, "cuda", 1, None, 40)
+    with pytest.raises(ClusterError, match="--device cuda:1 names a GPU of one machine"):
+        actor_plan(cluster, "cuda:1", 1, None, 40)
+
+
+def test_gpu_replay_on_a_cluster_without_gpus_is_one_line(tmp_path, recordings, head):
+    out = tmp_path / "o"
+    cli = [str(BIN / "socialnav"), "replay", str(recordings / "a"), "--out", str(out)]
+    run = subprocess.run(
+        in_network_of(head.pid, [*cli, "--ray", f"127.0.0.1:{PORT}", "--device", "cuda"]),
+        capture_output=True,
+        text=True,
+        env=RAY_ENV,
+        timeout=300,
+    )
+    assert run.returncode == 2, run.stderr[-3000:]
+    (line,) = [x for x in run.stderr.splitlines() if x.startswith("socialnav: error")]
+    assert line.endswith(
+        "--device cuda: the Ray cluster has no GPUs (ray status lists its resources)"
+    )
+    assert "Traceback" not in run.stderr and not out.exists()
+
+
 def test_outputs_returned_to_the_driver_equal_a_local_run(tmp_path, recordings):
     # without shared storage an actor returns its outputs as an archive: the same code, no Ray
     from socialnav.cluster import _Actor, _unpack
