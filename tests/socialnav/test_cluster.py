@@ -72,10 +72,17 @@ def head():
         shutil.rmtree(temp, ignore_errors=True)
 
 
+def _replay_on(head, args: list[str]) -> subprocess.CompletedProcess:
+    """``socialnav replay ARGS --ray`` on the cluster of ``head``, in its network namespace."""
+    cli = [str(BIN / "socialnav"), "replay", *args, "--ray", f"127.0.0.1:{PORT}"]
+    return subprocess.run(
+        in_network_of(head.pid, cli), capture_output=True, text=True, env=RAY_ENV, timeout=600
+    )
+
+
 def test_replay_on_a_ray_cluster_equals_a_local_run(tmp_path, recordings, head):
     from socialnav.replay import run_replays
 
-    env = RAY_ENV
     bad = recordings / "site" / "broken.bag"
     bad.write_bytes(b"#ROSBAG V2.0\nno records")
     local = tmp_path / "local"
@@ -83,14 +90,7 @@ def test_replay_on_a_ray_cluster_equals_a_local_run(tmp_path, recordings, head):
     assert [r["status"] for r in rows] == ["ok", "ok", "failed", "ok"]  # a, b.bag, broken, c
 
     out = tmp_path / "cluster"
-    cli = [str(BIN / "socialnav"), "replay", str(recordings), "--out", str(out)]
-    run = subprocess.run(
-        in_network_of(head.pid, [*cli, "--ray", f"127.0.0.1:{PORT}", "--jobs", "2"]),
-        capture_output=True,
-        text=True,
-        env=env,
-        timeout=600,
-    )
+    run = _replay_on(head, [str(recordings), "--out", str(out), "--jobs", "2"])
     assert run.returncode == 2, run.stderr[-3000:]  # one recording failed
     assert "1 of 4 recordings failed" in run.stderr and "Traceback" not in run.stderr
     index = json.loads((out / "index.json").read_text())
@@ -126,14 +126,7 @@ def test_actor_plan_gives_each_gpu_actor_one_gpu():
 
 def test_gpu_replay_on_a_cluster_without_gpus_is_one_line(tmp_path, recordings, head):
     out = tmp_path / "o"
-    cli = [str(BIN / "socialnav"), "replay", str(recordings / "a"), "--out", str(out)]
-    run = subprocess.run(
-        in_network_of(head.pid, [*cli, "--ray", f"127.0.0.1:{PORT}", "--device", "cuda"]),
-        capture_output=True,
-        text=True,
-        env=RAY_ENV,
-        timeout=300,
-    )
+    run = _replay_on(head, [str(recordings / "a"), "--out", str(out), "--device", "cuda"])
     assert run.returncode == 2, run.stderr[-3000:]
     (line,) = [x for x in run.stderr.splitlines() if x.startswith("socialnav: error")]
     assert line.endswith(
