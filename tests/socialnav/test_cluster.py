@@ -91,8 +91,9 @@ def test_replay_on_a_ray_cluster_equals_a_local_run(tmp_path, recordings, head):
 
     out = tmp_path / "cluster"
     run = _replay_on(head, [str(recordings), "--out", str(out), "--jobs", "2"])
-    assert run.returncode == 2, run.stderr[-3000:]  # one recording failed
-    assert "1 of 4 recordings failed" in run.stderr and "Traceback" not in run.stderr
+    said = run.stdout[-3000:] + run.stderr[-3000:]
+    assert run.returncode == 2, said  # one recording failed
+    assert "1 of 4 recordings failed" in run.stderr and "Traceback" not in run.stderr, said
     index = json.loads((out / "index.json").read_text())
     by = {r["recording"]: r for r in index}
     assert by["site/broken.bag"]["status"] == "failed" and by["site/broken.bag"]["error"]
