@@ -189,14 +189,20 @@ class FrameAssembler:
         except DecodeError as err:
             self.skipped[f"{role}: {err}"] += 1
 
-    def clear(self) -> None:
-        """Forget everything stamped and dynamic TF (time went back); static TF (latched, sent
-        once), the camera model and the goal stay."""
-        self.tf.clear_dynamic()
+    def restart(self, stamp: int, horizon_ns: int) -> None:
+        """Time went back to ``stamp`` (a colour image far older than the last frame): forget
+        the waiting colour images and whatever is stamped more than ``horizon_ns`` after it (the
+        old time line), but keep the depth images, scans and TF of the new one that came first
+        (the streams of a robot or player arrive in no fixed order across topics). Static TF,
+        the camera model and the goal stay."""
+        end = stamp + horizon_ns
+        self.tf.forget_after(end)
         self.rgb.clear()
-        self.depth.clear()
-        self.scans.clear()
-        self.clock = self.newest_depth = self.newest_scan = _NEVER
+        self.depth = deque(d for d in self.depth if d[0] <= end)
+        self.scans = deque((sc for sc in self.scans if sc.stamp_ns <= end), self.scans.maxlen)
+        self.newest_depth = max((d for d, _ in self.depth), default=_NEVER)
+        self.newest_scan = max((sc.stamp_ns for sc in self.scans), default=_NEVER)
+        self.clock = max(self.newest_depth, self.newest_scan)
         self.last = -1
 
     def _placeable(self, p: Pending) -> bool:

@@ -8,7 +8,9 @@ its camera at its stamp, the nearest scan is in or cannot come within tolerance)
 whose other streams are sparse, after waiting ``max_wait_s``. When processing falls behind, the
 newest ready frame is taken and older ones dropped (counted): live, the newest picture matters.
 When the stamps jump back by more than a second (a bag played in a loop, a simulator reset),
-the buffers are cleared and ``time_jumps`` counts it, so that the caller can reset its tracks.
+what is stamped after the new time (the old time line) is forgotten, while the depth images,
+scans and TF of the new time line that came before its first colour image are kept, and
+``time_jumps`` counts it, so that the caller can reset its tracks.
 
 Messages are duck-typed (``bags.convert``): rospy, rclpy and rosbags messages all work.
 """
@@ -108,21 +110,21 @@ class MessageSync:
                 self.skipped[f"rgb: {err}"] += 1
                 return
             if asm.last >= 0 and s < asm.last - _JUMP_NS:
-                self._restart()
+                self._restart(s)
             self.last_image = arrived
         asm.add(role, msg, arrived)
         while len(asm.rgb) > self.sync.max_pending:
             asm.rgb.popleft()
             self.skipped[_DROPPED] += 1
 
-    def _restart(self) -> None:
-        """Time went back: forget everything stamped and dynamic TF; keep static TF (latched,
-        sent once) and the camera model."""
+    def _restart(self, stamp: int) -> None:
+        """Time went back to ``stamp``: forget what is stamped after it (the old time line),
+        keep what of the new one came before this image, static TF and the camera model."""
         self.time_jumps += 1
         self.skipped["time jumped back: buffers cleared"] += 1
         if self._asm.rgb:
             self.skipped["image still waiting when time jumped back"] += len(self._asm.rgb)
-        self._asm.clear()
+        self._asm.restart(stamp, _JUMP_NS)
 
     def _ready(self, now: float) -> SensorFrame | None:
         asm = self._asm

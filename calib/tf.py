@@ -36,7 +36,8 @@ class TfBuffer:
 
     Args:
         cache_ns: how long dynamic samples are kept behind the newest one of their edge [ns];
-            longer caches answer older lookups, at the cost of memory.
+            longer caches answer older lookups, at the cost of memory. A sample older than that
+            starts its edge afresh (time went back: a looped bag, a simulator reset).
         tolerance_ns: how far before the first or after the last sample of a dynamic edge a
             lookup may still be answered (with that sample) [ns]; 0 demands bracketing samples.
     """
@@ -80,6 +81,10 @@ class TfBuffer:
             edge.static = True
             edge.stamps, edge.transforms = [stamp_ns], [transform]
             return
+        if edge.stamps and stamp_ns < edge.stamps[-1] - self.cache_ns:
+            # older than the cache keeps: time went back (a bag looped, a simulator reset) and
+            # this is the edge's new time line (in time order such a sample would be useless)
+            edge.stamps, edge.transforms = [], []
         i = bisect.bisect_left(edge.stamps, stamp_ns)
         if i < len(edge.stamps) and edge.stamps[i] == stamp_ns:
             edge.transforms[i] = transform  # same stamp again: the newer message wins
@@ -90,10 +95,16 @@ class TfBuffer:
         if cut:
             del edge.stamps[:cut], edge.transforms[:cut]
 
-    def clear_dynamic(self) -> None:
-        """Forget every dynamic edge (time jumped back); static ones, sent only once on a latched
-        topic, stay."""
-        self._edges = {c: e for c, e in self._edges.items() if e.static}
+    def forget_after(self, stamp_ns: int) -> None:
+        """Forget the dynamic samples stamped after ``stamp_ns`` (time jumped back to before
+        them: they are of the old time line); edges left without samples go, static ones stay."""
+        for child, edge in list(self._edges.items()):
+            if edge.static:
+                continue
+            keep = bisect.bisect_right(edge.stamps, stamp_ns)
+            del edge.stamps[keep:], edge.transforms[keep:]
+            if not edge.stamps:
+                del self._edges[child]
 
     def _ancestors(self, frame: str) -> list[str]:
         """``frame`` and its parents up to the root."""
