@@ -1,7 +1,7 @@
 """The live nodes on their real middleware: how many camera frames get a cost map, how late.
 
     .venv/bin/python scripts/bench_live.py --ros1|--ros2 [--rate HZ] [--minutes M]
-                                           [--params FILE]
+                                           [--params FILE] [--json OUT]
 
 ROS 1: a real master (Debian's rosmaster), ``socialnav live --ros1`` and a player publishing the
 ROS 1 sample recording on its clock, as a robot would (``scripts/ros1_play.py --realtime``).
@@ -70,6 +70,7 @@ def main() -> None:
     ap.add_argument("--rate", type=float, default=10.0, help="camera rate [Hz] (default 10)")
     ap.add_argument("--minutes", type=float, default=0.0, help="play this long (default: once)")
     ap.add_argument("--params", help="the node's parameters file (default: its defaults)")
+    ap.add_argument("--json", type=Path, help="also write the player's record here (ros2_play.py)")
     args = ap.parse_args()
     with tempfile.TemporaryDirectory() as tmp_name:
         tmp = Path(tmp_name)
@@ -115,6 +116,8 @@ def main() -> None:
             if master is not None:
                 master.terminate()
         r = json.loads(out.read_text())
+        if args.json:
+            args.json.write_text(out.read_text())
     summary = [line.strip() for line in err_lines if "socialnav live:" in line]
     keys = [str(k) for k in r["images"]]  # "STAMP", or "LOOP:STAMP" when looped
     stamps = np.array([int(k.rsplit(":", 1)[-1]) for k in keys])

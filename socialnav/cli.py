@@ -351,6 +351,13 @@ def _pipeline_options(p: argparse.ArgumentParser, live: bool = False) -> None:
             metavar="MS",
             help="longest wait for an image's depth, scan and TF [ms] (default: 500)",
         )
+        p.add_argument(
+            "--threads",
+            type=int,
+            metavar="N",
+            help="torch threads of the detector and network (default: the CPUs less one, at "
+            "least 1: a core left to the middleware)",
+        )
 
 
 def _device_option(p: argparse.ArgumentParser) -> None:

@@ -26,6 +26,8 @@ Params file keys (all optional)::
     pair_tolerance_ms: 16.7          # largest colour-depth stamp difference
     scan_tolerance_ms: 100           # largest image-scan stamp difference
     max_wait_ms: 500                 # live: longest wait for depth, scan and TF of an image
+    threads: 1                       # live: torch threads of detector and network (default:
+                                     # the CPUs less one, at least 1: a core for the middleware)
     costmap_topic: /social_costmap
     people_topic: /social_costmap/people
     rerun: live.rrd                  # a rerun recording (replay: or a folder), or a viewer's
@@ -39,6 +41,7 @@ sensor_msgs/CompressedImage.
 from __future__ import annotations
 
 import math
+import os
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
@@ -88,6 +91,7 @@ class Config:
     pair_tolerance_ms: float = 16.666667
     scan_tolerance_ms: float = 100.0
     max_wait_ms: float = 500.0
+    threads: int | None = None
     costmap_topic: str = "/social_costmap"
     people_topic: str = "/social_costmap/people"
     rerun: str | None = None
@@ -109,6 +113,13 @@ class Config:
             self.profile if self.profile != "auto" else ("tiago-ros1" if ros1 else "tiago-ros2")
         )
         return replace(PROFILES[profile], **self.topics)
+
+    @property
+    def live_threads(self) -> int:
+        """Torch threads of a live node: ``threads``, else the CPUs less one (at least 1). On
+        all of them the detector starves the middleware's threads: on two cores the ROS 2
+        node's TF came seconds late (scripts/bench_live.py --ros2, README "Latency")."""
+        return self.threads or max(1, (os.cpu_count() or 1) - 1)
 
     @property
     def rerun_viewer(self) -> bool:
@@ -203,6 +214,10 @@ def _count(v: Any, bad: Callable[[str], ConfigError]) -> int:
     return v
 
 
+def _threads(v: Any, bad: Callable[[str], ConfigError]) -> int | None:
+    return None if v is None else _count(v, bad)
+
+
 def _conf(v: Any, bad: Callable[[str], ConfigError]) -> float:
     if isinstance(v, bool) or not isinstance(v, int | float) or not 0.0 < v < 1.0:
         raise bad(f"between 0 and 1, not {v!r}")
@@ -256,6 +271,7 @@ _CHECKS: dict[str, Callable[[Any, Callable[[str], ConfigError]], Any]] = {
     "pair_tolerance_ms": _ms,
     "scan_tolerance_ms": _ms,
     "max_wait_ms": _ms,
+    "threads": _threads,
     "costmap_topic": _topic,
     "people_topic": _topic,
     "rerun": _file(False),

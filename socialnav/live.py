@@ -233,6 +233,9 @@ def run_live(
         stop.set()
 
     def load(cfg: Config) -> tuple[Any, Any, Any]:
+        import torch
+
+        torch.set_num_threads(cfg.live_threads)
         try:
             calibration = calibration_file(cfg)
             detector = make_detector(

@@ -15,6 +15,7 @@ import pytest
 from bags.messages import MessageFactory
 from bags.reader import PROFILES, Recording, SyncConfig, typestore_for
 from bags.stream import MessageSync
+from calib.errors import CalibError
 from calib.transform import Transform
 from socialnav.cli import main
 from socialnav.config import Config, ConfigError, read_config
@@ -134,6 +135,29 @@ def test_sync_restarts_when_time_jumps_back(tmp_path):
     assert sync.tf.lookup("odom", "cam_optical", got[-1])  # TF of the new time only
 
 
+def test_sync_keeps_the_new_time_lines_messages_that_came_before_its_first_image(tmp_path):
+    # DDS keeps order within a topic, not across: after a jump back the new time line's TF,
+    # depth image and scan may all arrive before its first colour image
+    late = write_recording(tmp_path / "late", "mcap", n=4, start_ms=100_000)
+    early = _messages(write_recording(tmp_path / "early", "mcap", n=4, start_ms=1_000))
+    first = next(i for i, (role, _) in enumerate(early) if role == "rgb")
+    early.insert(first + 4, early.pop(first))  # after its depth image, the next TF and scan
+    assert [r for r, _ in early[first : first + 5]] == ["depth", "tf", "scan", "tf", "rgb"]
+    sync = MessageSync(SyncConfig(), max_wait_s=10.0, tf_target="odom")
+    got = []
+    for role, msg in _messages(late) + early:
+        sync.put(role, msg)
+        if (frame := sync.next_frame(0.0)) is not None:  # only frames that are decided
+            got.append(frame.rgbd.stamp_ns // 1_000_000)
+    # every frame as soon as it came, the first of the new time line too: its depth image,
+    # scan and TF were kept through the jump
+    assert got == [100_000, 100_100, 100_200, 100_300, 1_000, 1_100, 1_200, 1_300]
+    assert sync.skipped == {"time jumped back: buffers cleared": 1}
+    assert sync.tf.lookup("odom", "cam_optical", 1_000_000_000)
+    with pytest.raises(CalibError):
+        sync.tf.lookup("odom", "cam_optical", 100_300_000_000)  # the old time line is gone
+
+
 def test_sync_waits_for_tf_at_the_image_stamp(tmp_path):
     bag = write_recording(tmp_path / "rec", "mcap", n=2)
     msgs = _messages(bag)
@@ -194,6 +218,7 @@ def test_params_defaults_overrides_and_errors(tmp_path):
         ("goal: [true, false]\n", "goal: [x, y] in metres, not [True, False]"),
         ("every: 2.0\n", "every: an integer ≥ 1, not 2.0"),
         ("device: gpu\n", "device: one of cpu, cuda, cuda:N or auto, not 'gpu'"),
+        ("threads: 0\n", "threads: an integer ≥ 1, not 0"),
     ]:
         f.write_text(text)
         with pytest.raises(ConfigError, match=re.escape(message)):
@@ -201,6 +226,17 @@ def test_params_defaults_overrides_and_errors(tmp_path):
     f.write_bytes(b"every: \xff\n")
     with pytest.raises(ConfigError, match="not a text file"):
         read_config(f)
+
+
+def test_live_threads_leave_a_core_to_the_middleware(tmp_path, monkeypatch):
+    import socialnav.config as config
+
+    f = tmp_path / "p.yaml"
+    f.write_text("threads: 3\n")
+    assert read_config(f).live_threads == 3
+    for cpus, threads in ((1, 1), (2, 1), (8, 7), (None, 1)):
+        monkeypatch.setattr(config.os, "cpu_count", lambda cpus=cpus: cpus)
+        assert Config().live_threads == threads
 
 
 def test_flags_apply_over_the_params_file(tmp_path, monkeypatch):
@@ -219,6 +255,8 @@ def test_flags_apply_over_the_params_file(tmp_path, monkeypatch):
     # roslaunch's remaps go to ROS 1
     assert main(["live", "--ros1", "__name:=social", "__log:=/tmp/x.log"]) == 0
     assert seen[1][1]["ros_args"] == ["__name:=social", "__log:=/tmp/x.log"]
+    assert main(["live", "--ros1", "--threads", "2"]) == 0
+    assert (seen[1][0].threads, seen[2][0].threads) == (None, 2)
 
 
 _EMPTY = {
