@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import threading
 import time
-from collections import Counter
+from collections import Counter, deque
 from typing import Any
 
 from bags.convert import stamp_ns
@@ -72,6 +72,9 @@ class MessageSync:
         )
         self._cond = threading.Condition()
         self._inbox: list[tuple[str, Any, float]] = []
+        # TF stamped before what the TF buffer keeps: a new time line's, come before its first
+        # colour image (DDS keeps the order within a topic, not across); fed in at the jump
+        self._early_tf: deque[Any] = deque(maxlen=100)
 
     def put(self, role: str, msg: Any) -> None:
         """Hand over one message (from any thread)."""
@@ -103,6 +106,9 @@ class MessageSync:
 
     def _absorb(self, role: str, msg: Any, arrived: float) -> None:
         asm = self._asm
+        if role == "tf" and self._tf_stamp(msg) < asm.clock - self.tf.cache_ns:
+            self._early_tf.append(msg)
+            return
         if role == "rgb":
             try:
                 s = stamp_ns(msg.header)
@@ -125,6 +131,16 @@ class MessageSync:
         if self._asm.rgb:
             self.skipped["image still waiting when time jumped back"] += len(self._asm.rgb)
         self._asm.restart(stamp, _JUMP_NS)
+        while self._early_tf:
+            self._asm.add("tf", self._early_tf.popleft())
+
+    @staticmethod
+    def _tf_stamp(msg: Any) -> int:
+        """The newest stamp of a TFMessage (the assembler counts a malformed one)."""
+        try:
+            return max((stamp_ns(t.header) for t in msg.transforms), default=2**62)
+        except (DecodeError, AttributeError):
+            return 2**62
 
     def _ready(self, now: float) -> SensorFrame | None:
         asm = self._asm

@@ -36,8 +36,7 @@ class TfBuffer:
 
     Args:
         cache_ns: how long dynamic samples are kept behind the newest one of their edge [ns];
-            longer caches answer older lookups, at the cost of memory. A sample older than that
-            starts its edge afresh (time went back: a looped bag, a simulator reset).
+            longer caches answer older lookups, at the cost of memory.
         tolerance_ns: how far before the first or after the last sample of a dynamic edge a
             lookup may still be answered (with that sample) [ns]; 0 demands bracketing samples.
     """
@@ -81,10 +80,6 @@ class TfBuffer:
             edge.static = True
             edge.stamps, edge.transforms = [stamp_ns], [transform]
             return
-        if edge.stamps and stamp_ns < edge.stamps[-1] - self.cache_ns:
-            # older than the cache keeps: time went back (a bag looped, a simulator reset) and
-            # this is the edge's new time line (in time order such a sample would be useless)
-            edge.stamps, edge.transforms = [], []
         i = bisect.bisect_left(edge.stamps, stamp_ns)
         if i < len(edge.stamps) and edge.stamps[i] == stamp_ns:
             edge.transforms[i] = transform  # same stamp again: the newer message wins

@@ -117,8 +117,9 @@ class Config:
     @property
     def live_threads(self) -> int:
         """Torch threads of a live node: ``threads``, else the CPUs less one (at least 1). On
-        all of them the detector starves the middleware's threads: on two cores the ROS 2
-        node's TF came seconds late (scripts/bench_live.py --ros2, README "Latency")."""
+        all of them the middleware's threads wait for a core: on two cores the ROS 2 node's
+        latency was 6 ms higher at the median, 22 ms at the 95th percentile
+        (scripts/bench_live.py --ros2 --minutes 5, README "Latency")."""
         return self.threads or max(1, (os.cpu_count() or 1) - 1)
 
     @property

@@ -107,17 +107,3 @@ def test_forget_after_keeps_static_edges_and_earlier_samples():
         buf.lookup("odom", "base", 20)  # the sample at 20 is gone
     buf.set_transform("odom", "base", 12, Transform(np.eye(3), np.array([3.0, 0, 0])))
     assert np.allclose(buf.lookup("odom", "cam", 11).translation, [2.0, 0, 1.0])
-
-
-def test_a_sample_older_than_the_cache_starts_its_edge_afresh():
-    buf = TfBuffer(cache_ns=100)
-    for t, x in ((1000, 1.0), (1050, 2.0), (1100, 3.0)):
-        buf.set_transform("odom", "base", t, Transform(np.eye(3), np.array([x, 0, 0])))
-    buf.set_transform("odom", "base", 1000, Transform(np.eye(3), np.array([9.0, 0, 0])))
-    assert np.allclose(buf.lookup("odom", "base", 1000).translation, [9.0, 0, 0])  # in the cache
-    # time went back (a looped bag): the old time line goes, the new sample is kept
-    buf.set_transform("odom", "base", 10, Transform(np.eye(3), np.array([5.0, 0, 0])))
-    buf.set_transform("odom", "base", 20, Transform(np.eye(3), np.array([7.0, 0, 0])))
-    assert np.allclose(buf.lookup("odom", "base", 15).translation, [6.0, 0, 0])
-    with pytest.raises(ExtrapolationError):
-        buf.lookup("odom", "base", 1050)
