@@ -4,7 +4,10 @@ Cost map in magma, the label's outline in cyan, queued people green, groups blue
 the goal a yellow star, the robot a white square, the planned path red; titles say why.
 
     .venv/bin/python scripts/show_failures.py --weights costmap/weights/sunet.safetensors \
-        --set queue-groups --out /tmp/failures.png [--max 12]
+        --set queue-groups --out /tmp/failures.png [--max 12] [--n 600 --seed 12345]
+
+``--n`` and ``--seed`` draw fresh scenes of the set's generator instead of the stored set (as
+``socialnav eval --n N --seed S``).
 """
 
 from __future__ import annotations
@@ -33,10 +36,12 @@ def main() -> None:
     ap.add_argument("--set", required=True)
     ap.add_argument("--out", type=Path, required=True)
     ap.add_argument("--max", type=int, default=12)
+    ap.add_argument("--n", type=int, default=None, help="the first N scenes")
+    ap.add_argument("--seed", type=int, default=None, help="fresh scenes from this seed")
     a = ap.parse_args()
     try:
         model = load_model(a.weights)
-        scenes = load_test_set(a.set)
+        scenes = load_test_set(a.set, a.n, a.seed)
     except CostmapError as e:
         print(f"show_failures: error: {e}", file=sys.stderr)
         sys.exit(2)
