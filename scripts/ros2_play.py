@@ -3,7 +3,7 @@
 Run by the ROS 2 environment's Python (rclpy), inside the same network namespace as the node:
 
     python scripts/ros2_play.py BAG OUT.json [--realtime] [--rate X] [--repeat N]
-                                [--drop-camera FROM:TO] [--skip TOPIC ...]
+                                [--drop-camera FROM:TO] [--skip TOPIC ...] [--tf-best-effort]
 
 The bag's messages go out as recorded, serialized (CDR, as ``ros2 bag play`` sends them), with
 ``/clock`` from the bag's time. Default, lockstep: a few milliseconds apart (so that the node
@@ -13,7 +13,8 @@ map of the one before, so that the node processes every frame, as a replay does
 and nobody waits, as from a robot (scripts/bench_live.py). ``--repeat N`` plays the bag N times,
 its stamps restarting each time (a player restarted); ``--drop-camera A:B`` leaves out colour
 and depth images stamped A to B seconds into the bag (a camera that stops); ``--skip`` leaves
-topics out.
+topics out; ``--tf-best-effort`` publishes ``/tf`` best effort (as some TF relays do) instead of
+reliable.
 
 OUT.json: ``{"images": [stamp_ns, ...], "sent": {stamp: wall s}, "costmaps": {stamp: {...}},
 "received": {stamp: wall s}, "people": {stamp: [[x, y], ...]}}``; wall times are
@@ -80,6 +81,7 @@ def main() -> None:
     ap.add_argument("--repeat", type=int, default=1)
     ap.add_argument("--drop-camera", metavar="FROM:TO")
     ap.add_argument("--skip", nargs="*", default=[])
+    ap.add_argument("--tf-best-effort", action="store_true")
     ap.add_argument("--timeout", type=float, default=180.0, help="wait for the node [s]")
     args = ap.parse_args()
 
@@ -109,9 +111,10 @@ def main() -> None:
             static = topic in (roles["tf_static"], roles["goal"])
             # images: reliable, keep last 10 (image_transport's default); others deeper
             depth = 10 if topic in (roles["rgb"], roles["depth"]) else 100
-            pubs[topic] = node.create_publisher(
-                _class(msgtype), topic, latched if static else depth
-            )
+            qos = latched if static else depth
+            if topic == roles["tf"] and args.tf_best_effort:
+                qos = QoSProfile(depth=100, reliability=ReliabilityPolicy.BEST_EFFORT)
+            pubs[topic] = node.create_publisher(_class(msgtype), topic, qos)
     from rosgraph_msgs.msg import Clock
 
     clock = node.create_publisher(Clock, "/clock", 10)

@@ -87,11 +87,14 @@ def ros2_env(log_dir: Path) -> dict[str, str]:
     made for camera images: over UDP, 900 kB images overflow the socket buffers and the reliable
     repairs stall every stream, TF too, for up to a second; scripts/bench_live.py --ros2 got a
     cost map for 92.9 % of the frames with the default transports, 94.6 % with shared memory
-    alone, 100 % with LARGE_DATA).
+    alone, 100 % with LARGE_DATA), and ``config/fastdds_live.xml`` (reliable writers'
+    heartbeat every 100 ms instead of 3 s: a sample lost in shared memory held its topic back
+    until the next heartbeat; the 5-minute benchmark went from 77–96 % of the frames to 100 %).
     Peers in other namespaces never discover these, so they never share memory either. A
-    ``FASTDDS_BUILTIN_TRANSPORTS`` already set is kept."""
+    ``FASTDDS_BUILTIN_TRANSPORTS`` or ``FASTDDS_DEFAULT_PROFILES_FILE`` already set is kept."""
     env = dict(os.environ)
     env.setdefault("FASTDDS_BUILTIN_TRANSPORTS", "LARGE_DATA")
+    env.setdefault("FASTDDS_DEFAULT_PROFILES_FILE", str(ROOT / "config" / "fastdds_live.xml"))
     env.update(
         ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
         ROS_LOG_DIR=str(log_dir),

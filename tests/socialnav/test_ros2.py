@@ -185,6 +185,21 @@ def test_ros2_peer_restarts_and_camera_stops(tmp_path, sprites):
     assert ids is not None and int(ids[1]) <= 2 * 9  # never more ids than people, per restart
 
 
+def test_ros2_node_takes_tf_from_a_best_effort_publisher(tmp_path, sample2):
+    # /tf is subscribed best effort: it matches a best-effort TF publisher (a reliable reader
+    # would not: the player would wait for a subscriber forever) as well as a reliable one
+    params = tmp_path / "p.yaml"
+    params.write_text(FAST + LOCKSTEP)
+    node = Node(tmp_path, ["--params", str(params), "--max-frames", "30"])  # all of sample2
+    try:
+        live = node.play(sample2, tmp_path / "a.json", "--tf-best-effort", "--timeout", "60")
+        assert node.proc.wait(60) == 0, node.text()[-3000:]
+    finally:
+        node.stop()
+    assert "socialnav live: 30 frames processed, 30 cost maps published, 0 skipped" in node.text()
+    assert len(live["costmaps"]) == 30
+
+
 def test_ros2_missing_tf_is_said_once(tmp_path, sample2):
     params = tmp_path / "p.yaml"
     params.write_text(FAST + "world_frame: map\nmax_wait_ms: 100\n")
