@@ -4,7 +4,7 @@
   reliable writers announce what they sent every 100 ms instead of every 3 s, so a sample lost
   on the way (a shared-memory port full while 900 kB images go through) is repaired within
   about 100 ms; until then the reader holds every later sample of that topic back.
-  export FASTDDS_DEFAULT_PROFILES_FILE=/path/to/config/fastdds_live.xml (README, "ROS 2").
+  export FASTDDS_DEFAULT_PROFILES_FILE=/path/to/config/fastdds_live.xml (README, "Live on the robot").
 -->
 <dds xmlns="http://www.eprosima.com">
   <profiles>

@@ -10,13 +10,13 @@
   (drivers differ; best effort would match both, but Fast DDS loses nearly every 900 kB image
   and a quarter of the camera_infos sent best effort, even on loopback, where reliable
   delivers them all). ``/tf`` best effort (tf2_ros subscribes reliable): it matches
-  best-effort TF relays too, and a lost sample costs one sample of a 20–100 Hz stream that
-  the buffer interpolates over, where a reliable reader holds every later sample back until
-  the writer repairs it (Fast DDS: at its next heartbeat, 3 s by default; the 5-minute
-  benchmark lost frames to /tf stalls of 2–4 s). ``/tf_static`` reliable + transient local,
-  the outputs reliable + transient local (Nav2's StaticLayer with
+  best-effort TF relays too, and a lost sample costs one of many a second (20 in the sample
+  recording) that the buffer interpolates over, where a reliable reader holds every later
+  sample back until the writer repairs it (Fast DDS: at its next heartbeat, 3 s by default;
+  the 5-minute benchmark lost frames to /tf stalls of 2–4 s). ``/tf_static`` reliable +
+  transient local, the outputs reliable + transient local (Nav2's StaticLayer with
   ``map_subscribe_transient_local: true``). ``config/fastdds_live.xml`` shortens the
-  reliable writers' heartbeat to 100 ms (README, "ROS 2").
+  reliable writers' heartbeat to 100 ms (README, "Live on the robot").
 - Callbacks run in a single-threaded executor on a thread of their own and only hand messages
   over; the detector and network run in the caller's thread.
 """

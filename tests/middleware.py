@@ -89,7 +89,7 @@ def ros2_env(log_dir: Path) -> dict[str, str]:
     cost map for 92.9 % of the frames with the default transports, 94.6 % with shared memory
     alone, 100 % with LARGE_DATA), and ``config/fastdds_live.xml`` (reliable writers'
     heartbeat every 100 ms instead of 3 s: a sample lost in shared memory held its topic back
-    until the next heartbeat; the 5-minute benchmark went from 77–96 % of the frames to 100 %).
+    until the next heartbeat; the 5-minute benchmark went from 77–96 % of the frames to 99.8–100 %).
     Peers in other namespaces never discover these, so they never share memory either. A
     ``FASTDDS_BUILTIN_TRANSPORTS`` or ``FASTDDS_DEFAULT_PROFILES_FILE`` already set is kept."""
     env = dict(os.environ)
