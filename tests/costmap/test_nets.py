@@ -1,10 +1,11 @@
 import numpy as np
 import pytest
 import torch
+from torch.nn import functional as F
 
 from costmap.errors import ModelError
 from costmap.grid import INPUT_CHANNELS
-from costmap.model import CostModel, load_model, save_weights
+from costmap.model import CostModel, load_model, save_weights, sliding_max
 from costmap.nets import PaperNet, SocialUNet, build, count_parameters
 
 
@@ -111,6 +112,17 @@ def test_closing_fills_gaps_of_two_cells_and_keeps_wider_openings():
     assert not closed[1, 15] and closed[5, 15]
     with pytest.raises(ModelError, match="closing must be an odd number of cells ≥ 1, got 2"):
         CostModel(SocialUNet(), "sunet", closing=2)
+
+
+def test_sliding_max_is_the_pooling_it_replaces():
+    x = torch.tensor([[[[1.0, 5.0, 2.0, 0.0], [0.0, 0.0, 3.0, -1.0], [4.0, 0.0, 0.0, 9.0]]]])
+    expected = torch.tensor([[[[5.0, 5.0, 5.0, 3.0], [5.0, 5.0, 9.0, 9.0], [4.0, 4.0, 9.0, 9.0]]]])
+    assert torch.equal(sliding_max(x, 3), expected)  # by hand: each cell's 3×3 neighbourhood
+    assert torch.equal(sliding_max(x, 1), x)
+    g = torch.Generator().manual_seed(0)
+    for size in (3, 5):
+        y = torch.randn(3, 1, 120, 120, generator=g).contiguous(memory_format=torch.channels_last)
+        assert torch.equal(sliding_max(y, size), F.max_pool2d(y, size, stride=1, padding=size // 2))
 
 
 def test_bad_weights_files(tmp_path):
