@@ -95,8 +95,9 @@ class ClosedNet(torch.nn.Module):
 def sliding_max(x: torch.Tensor, size: int) -> torch.Tensor:
     """``F.max_pool2d(x, size, stride=1, padding=size // 2)`` for an odd ``size``, computed as a
     maximum of shifted copies, first along rows, then along columns (the same values exactly).
-    On a one-channel 120×120 map at batch 1, torch's pooling kernel took 0.4 ms on this CPU,
-    the shifts 0.02 ms."""
+    On a one-channel 120×120 map at batch 1 torch's pooling kernel took about 0.4 ms a call on
+    this CPU (torch profiler); with the shifts a closed map is 0.5 ms faster (``costmap/MODEL.md``,
+    "Speed")."""
     p = size // 2
     padded = F.pad(x, (p, p, p, p), value=float("-inf"))
     n, m = padded.shape[-2:]
