@@ -98,6 +98,9 @@ def sliding_max(x: torch.Tensor, size: int) -> torch.Tensor:
     On a one-channel 120×120 map at batch 1 torch's pooling kernel took about 0.4 ms a call on
     this CPU (torch profiler); with the shifts a closed map is 0.5 ms faster (``costmap/MODEL.md``,
     "Speed")."""
+    if size < 1 or size % 2 == 0:
+        msg = f"sliding_max: size must be an odd number of cells ≥ 1, got {size}"
+        raise ModelError(msg)
     p = size // 2
     padded = F.pad(x, (p, p, p, p), value=float("-inf"))
     n, m = padded.shape[-2:]

@@ -123,6 +123,8 @@ def test_sliding_max_is_the_pooling_it_replaces():
     for size in (3, 5):
         y = torch.randn(3, 1, 120, 120, generator=g).contiguous(memory_format=torch.channels_last)
         assert torch.equal(sliding_max(y, size), F.max_pool2d(y, size, stride=1, padding=size // 2))
+    with pytest.raises(ModelError, match="size must be an odd number of cells ≥ 1, got 4"):
+        sliding_max(x, 4)
 
 
 def test_bad_weights_files(tmp_path):
