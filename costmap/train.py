@@ -13,10 +13,15 @@ the progress bar and evaluates.
 from __future__ import annotations
 
 import math
+import multiprocessing as mp
 import os
+import queue
+import signal
 import time
+import traceback
 from collections.abc import Callable, Iterator
 from dataclasses import asdict, dataclass
+from multiprocessing.process import BaseProcess
 from pathlib import Path
 
 import numpy as np
@@ -24,13 +29,13 @@ import torch
 from torch import distributed as dist
 from torch.nn import functional as F
 from torch.nn.parallel import DistributedDataParallel
-from torch.utils.data import DataLoader, IterableDataset, get_worker_info
 
 from costmap.grid import GRID, INPUT_CHANNELS, GridSpec, rasterize
 from costmap.model import save_weights
 from costmap.nets import build, count_parameters
 from costmap.scenes import (
     DEFAULT_MIXTURE,
+    MIXTURES,
     LabelConfig,
     Scene,
     label,
@@ -104,6 +109,9 @@ class TrainConfig:
         if self.precision not in PRECISIONS:
             msg = f"precision must be one of {', '.join(PRECISIONS)}, got {self.precision!r}"
             raise ValueError(msg)
+        if self.mixture not in MIXTURES:
+            msg = f"unknown mixture {self.mixture!r}; choose one of {', '.join(MIXTURES)}"
+            raise ValueError(msg)
         if self.minutes is not None and not self.minutes > 0:
             msg = f"minutes must be positive (a training budget), got {self.minutes}"
             raise ValueError(msg)
@@ -146,9 +154,14 @@ def make_batch(
     views: int,
     mouth_radius: float = 1.2,
     mixture: str = DEFAULT_MIXTURE,
+    out: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Inputs (size, C, n, n), labels (size, 1, n, n) and queue-entrance masks (size, 1, n, n)
-    of batch ``index``; the masks are 1 on free cells of a queue's entrance."""
+    of batch ``index``; the masks are 1 on free cells of a queue's entrance.
+
+    The inputs are channels-last in memory (the strides of a (size, n, n, C) array), the layout
+    the network trains in. ``out``: float32 arrays of those shapes to fill and return instead of
+    new ones (any strides)."""
     rng = np.random.default_rng([seed, index])
     xs: list[np.ndarray] = []
     ys: list[np.ndarray] = []
@@ -165,52 +178,158 @@ def make_batch(
     order = rng.permutation(len(xs))[:size]
     # each view copied once, straight into its batch slot (stacking, then indexing, copied the
     # batch twice: a quarter of the generator's time)
-    x_out, y_out, m_out = (
-        np.empty((size, *parts[0].shape), dtype=np.float32) for parts in (xs, ys, ms)
-    )
+    if out is None:
+        c, n = xs[0].shape[0], xs[0].shape[-1]
+        x_out = np.empty((size, n, n, c), dtype=np.float32).transpose(0, 3, 1, 2)
+        y_out, m_out = (np.empty((size, *parts[0].shape), dtype=np.float32) for parts in (ys, ms))
+    else:
+        x_out, y_out, m_out = out
     for j, i in enumerate(order):
         x_out[j], y_out[j], m_out[j] = xs[i], ys[i], ms[i]
     return x_out, y_out, m_out
 
 
-class _Batches(IterableDataset):
-    """Steps ``start … stop-1`` of process ``rank`` of ``world``: step i trains on global batch
-    ``i·world + rank``; data-loader worker w of W makes the steps ≡ w (mod W)."""
+def _slots(cfg: TrainConfig, count: int) -> list[tuple[torch.Tensor, torch.Tensor, torch.Tensor]]:
+    """``count`` batch buffers (inputs channels-last, labels, loss weights) in shared memory."""
+    b, c, n = cfg.batch_size, INPUT_CHANNELS, GRID.size
+    x = torch.empty((count, b, n, n, c)).share_memory_().permute(0, 1, 4, 2, 3)
+    y, w = (torch.empty((count, b, 1, n, n)).share_memory_() for _ in range(2))
+    return [(x[k], y[k], w[k]) for k in range(count)]
+
+
+def _fill(cfg: TrainConfig, index: int, slot: tuple[torch.Tensor, ...], mouth: np.ndarray) -> None:
+    """Global batch ``index`` (``make_batch``) and its loss weights written into ``slot``."""
+    x, y, w = (t.numpy() for t in slot)
+    make_batch(
+        cfg.seed,
+        index,
+        cfg.batch_size,
+        cfg.views,
+        cfg.mouth_radius,
+        cfg.mixture,
+        out=(x, y, mouth),
+    )
+    loss_weight(cfg, x, y, mouth, out=w)
+
+
+def _make_batches(
+    cfg: TrainConfig,
+    steps: range,
+    rank: int,
+    world: int,
+    slots: list[tuple[torch.Tensor, ...]],
+    free: mp.Queue,
+    ready: mp.Queue,
+) -> None:
+    """A data worker: for each step, a free slot from ``free`` filled with the step's batch, its
+    number and step posted to ``ready``; a traceback instead if it fails; ends on ``None``.
+    Ctrl-C is the training process's to handle (it stops the workers)."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    torch.set_num_threads(1)
+    mouth = np.empty((cfg.batch_size, 1, GRID.size, GRID.size), dtype=np.float32)
+    try:
+        for i in steps:
+            k = free.get()
+            if k is None:
+                return
+            _fill(cfg, i * world + rank, slots[k], mouth)
+            ready.put((i, k))
+    except Exception:  # the training process raises it
+        ready.put((None, traceback.format_exc()))
+
+
+class _Batches:
+    """Batches (inputs, labels, loss weights) of steps ``start … stop-1`` of process ``rank`` of
+    ``world``: step i trains on global batch ``i·world + rank``.
+
+    ``cfg.workers`` processes make them (worker w of W the steps ``start + w (mod W)``), each into
+    a ring of ``SLOTS`` buffers in shared memory that it reuses: a batch yielded stays valid until
+    the next is asked for. (torch's DataLoader gave each batch new shared memory: 11 M page
+    faults in two minutes of training, 13 % of its CPU time in the kernel; and the inputs came
+    channels-first, copied again in the training process. This makes about 10 % more steps in
+    the same time.) With no workers the training process makes them itself. Use as a context
+    manager: leaving it stops the workers.
+    """
+
+    #: Buffers per worker: the worker runs up to ``SLOTS - 1`` batches ahead of the training.
+    SLOTS = 4
 
     def __init__(
         self, cfg: TrainConfig, start: int, stop: int, rank: int = 0, world: int = 1
     ) -> None:
         self.cfg, self.start, self.stop, self.rank, self.world = cfg, start, stop, rank, world
+        self.workers: list[tuple[BaseProcess, mp.Queue, mp.Queue, list]] = []
+
+    def __enter__(self) -> _Batches:
+        ctx = mp.get_context("fork")
+        n = self.cfg.workers
+        for w in range(n):
+            slots = _slots(self.cfg, self.SLOTS)
+            free, ready = ctx.Queue(), ctx.Queue()
+            for k in range(self.SLOTS):
+                free.put(k)
+            steps = range(self.start + w, self.stop, n)
+            args = (self.cfg, steps, self.rank, self.world, slots, free, ready)
+            proc = ctx.Process(target=_make_batches, args=args, daemon=True)
+            proc.start()
+            self.workers.append((proc, free, ready, slots))
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        for proc, free, _, _ in self.workers:
+            if proc.is_alive():
+                free.put(None)
+        for proc, *_ in self.workers:
+            proc.join(timeout=5)
+            if proc.is_alive():
+                proc.kill()
+                proc.join()
+        self.workers.clear()
 
     def __iter__(self) -> Iterator[tuple[torch.Tensor, ...]]:
-        info = get_worker_info()
-        w, n = (info.id, info.num_workers) if info is not None else (0, 1)
-        torch.set_num_threads(1)
-        for i in range(self.start + w, self.stop, n):
-            batch = make_batch(
-                self.cfg.seed,
-                i * self.world + self.rank,
-                self.cfg.batch_size,
-                self.cfg.views,
-                self.cfg.mouth_radius,
-                self.cfg.mixture,
-            )
-            yield (
-                torch.from_numpy(batch[0]),
-                torch.from_numpy(batch[1]),
-                loss_weight(self.cfg, *batch),
-            )
+        if not self.workers:
+            slot = _slots(self.cfg, 1)[0]
+            mouth = np.empty(slot[1].shape, dtype=np.float32)
+            for i in range(self.start, self.stop):
+                _fill(self.cfg, i * self.world + self.rank, slot, mouth)
+                yield slot
+            return
+        for j, i in enumerate(range(self.start, self.stop)):
+            proc, free, ready, slots = self.workers[j % len(self.workers)]
+            while True:
+                try:
+                    got, k = ready.get(timeout=1.0)
+                    break
+                except queue.Empty:
+                    if not proc.is_alive():
+                        msg = f"the data worker for step {i} died (exit code {proc.exitcode})"
+                        raise RuntimeError(msg) from None
+            if got is None:
+                msg = f"the data worker failed making step {i}:\n{k}"
+                raise RuntimeError(msg)
+            yield slots[k]
+            free.put(k)
 
 
-def loss_weight(cfg: TrainConfig, x: np.ndarray, y: np.ndarray, mouth: np.ndarray) -> torch.Tensor:
+def loss_weight(
+    cfg: TrainConfig,
+    x: np.ndarray,
+    y: np.ndarray,
+    mouth: np.ndarray,
+    out: np.ndarray | None = None,
+) -> torch.Tensor:
     """Per-cell loss weights (size, 1, n, n) of a batch from ``make_batch``: 1, plus
     ``pos_weight - 1`` on obstacles, ``goal_weight`` where the goal's wide Gaussian exceeds 0.1
-    (≈ 1.5 m around it) and ``mouth_weight`` on the queue's entrance. Made in the data worker:
-    in the training process it cost a sixth of a step."""
+    (≈ 1.5 m around it) and ``mouth_weight`` on the queue's entrance; written into ``out``
+    (float32) when given. Made in the data worker: in the training process it cost a sixth of a
+    step."""
     g = INPUT_CHANNELS - 1  # the wider Gaussian rendering of the goal
-    w = 1.0 + (cfg.pos_weight - 1.0) * y + cfg.mouth_weight * mouth
+    w = np.empty(y.shape, dtype=np.float32) if out is None else out
+    np.multiply(y, cfg.pos_weight - 1.0, out=w)
+    w += 1.0
+    w += cfg.mouth_weight * mouth
     w += cfg.goal_weight * (x[:, g : g + 1] > 0.1)
-    return torch.from_numpy(np.ascontiguousarray(w, dtype=np.float32))
+    return torch.from_numpy(w)
 
 
 def _lr_factor(cfg: TrainConfig, step: int, elapsed_s: float) -> float:
@@ -412,14 +531,7 @@ def _train(
     budget = None if cfg.minutes is None else 60.0 * cfg.minutes
     spent = budget is not None and elapsed >= budget
     metrics: dict[str, float] = {}
-    loader = DataLoader(
-        _Batches(cfg, step, step if spent else cfg.total_steps, rank, world),
-        batch_size=None,
-        num_workers=cfg.workers,
-        prefetch_factor=4 if cfg.workers else None,
-        persistent_workers=False,
-        pin_memory=dev.type == "cuda",
-    )
+    batches = _Batches(cfg, step, step if spent else cfg.total_steps, rank, world)
     bar = tqdm(
         total=cfg.total_steps,
         initial=step,
@@ -434,56 +546,57 @@ def _train(
     start = elapsed
     t0 = clock()
     paused = 0.0  # evaluation time, not counted against the budget nor in train_s
-    for batch in loader:
-        x, y, weight = (a.to(dev, non_blocking=True) for a in batch)
-        x = x.contiguous(memory_format=torch.channels_last)
-        with torch.autocast(dev.type, dtype=torch.bfloat16, enabled=cfg.precision == "bf16"):
-            logits = model(x)
-        loss = F.binary_cross_entropy_with_logits(logits.float(), y, weight=weight)
-        opt.zero_grad(set_to_none=True)
-        loss.backward()
-        elapsed = start + clock() - t0 - paused
-        value = loss.item()
-        if world > 1:
-            # one small collective: the mean loss, and process 0's clock for everyone
-            shared = torch.tensor(
-                [value, elapsed if rank == 0 else 0.0], dtype=torch.float64, device=dev
-            )
-            dist.all_reduce(shared)
-            value, elapsed = shared[0].item() / world, shared[1].item()
-        lr = cfg.lr * _lr_factor(cfg, step, elapsed)
-        for group in opt.param_groups:
-            group["lr"] = lr
-        opt.step()
-        step += 1
-        ema = value if ema is None else 0.98 * ema + 0.02 * value
-        bar.update(1)
-        bar.set_postfix(loss=f"{ema:.4f}", lr=f"{lr:.1e}")
-        epoch_end = step % cfg.steps_per_epoch == 0
-        stopping = stop_after is not None and step >= stop_after
-        spent = budget is not None and elapsed >= budget
-        last = step == cfg.total_steps or spent
-        if step % cfg.checkpoint_every == 0 or epoch_end or last or stopping:
-            metrics = {"loss": float(ema), "step": float(step), "train_s": elapsed}
-            if rank == 0:
-                if epoch_end and evaluate is not None:
-                    t_eval = clock()
-                    net.eval()
-                    metrics.update(evaluate(eval_net))
-                    net.train()
-                    bar.write(
-                        f"epoch {step // cfg.steps_per_epoch}: "
-                        + ", ".join(f"{k} {v:.4g}" for k, v in metrics.items())
-                    )
-                    paused += clock() - t_eval
-                save_checkpoint()
+    with batches:
+        for batch in batches:
+            x, y, weight = (a.to(dev, non_blocking=True) for a in batch)
+            x = x.contiguous(memory_format=torch.channels_last)
+            with torch.autocast(dev.type, dtype=torch.bfloat16, enabled=cfg.precision == "bf16"):
+                logits = model(x)
+            loss = F.binary_cross_entropy_with_logits(logits.float(), y, weight=weight)
+            opt.zero_grad(set_to_none=True)
+            loss.backward()
+            elapsed = start + clock() - t0 - paused
+            value = loss.item()
             if world > 1:
-                dist.barrier()
-        if stopping:
-            bar.close()
-            return metrics
-        if spent:
-            break
+                # one small collective: the mean loss, and process 0's clock for everyone
+                shared = torch.tensor(
+                    [value, elapsed if rank == 0 else 0.0], dtype=torch.float64, device=dev
+                )
+                dist.all_reduce(shared)
+                value, elapsed = shared[0].item() / world, shared[1].item()
+            lr = cfg.lr * _lr_factor(cfg, step, elapsed)
+            for group in opt.param_groups:
+                group["lr"] = lr
+            opt.step()
+            step += 1
+            ema = value if ema is None else 0.98 * ema + 0.02 * value
+            bar.update(1)
+            bar.set_postfix(loss=f"{ema:.4f}", lr=f"{lr:.1e}")
+            epoch_end = step % cfg.steps_per_epoch == 0
+            stopping = stop_after is not None and step >= stop_after
+            spent = budget is not None and elapsed >= budget
+            last = step == cfg.total_steps or spent
+            if step % cfg.checkpoint_every == 0 or epoch_end or last or stopping:
+                metrics = {"loss": float(ema), "step": float(step), "train_s": elapsed}
+                if rank == 0:
+                    if epoch_end and evaluate is not None:
+                        t_eval = clock()
+                        net.eval()
+                        metrics.update(evaluate(eval_net))
+                        net.train()
+                        bar.write(
+                            f"epoch {step // cfg.steps_per_epoch}: "
+                            + ", ".join(f"{k} {v:.4g}" for k, v in metrics.items())
+                        )
+                        paused += clock() - t_eval
+                    save_checkpoint()
+                if world > 1:
+                    dist.barrier()
+            if stopping:
+                bar.close()
+                return metrics
+            if spent:
+                break
     bar.close()
     metrics.update(step=float(step), train_s=elapsed)
     if rank == 0:

@@ -15,6 +15,7 @@ from costmap.model import load_model
 from costmap.scenes import Scene
 from costmap.train import (
     TrainConfig,
+    _Batches,
     _dihedral,
     _lr_factor,
     loss_weight,
@@ -172,9 +173,9 @@ def _rank_main(spec_file: str) -> None:
     seen, nets = [], []
     make, build, run_train = T.make_batch, T.build, T.train
 
-    def recording_make_batch(seed, index, *args):
+    def recording_make_batch(seed, index, *args, **kwargs):
         seen.append(index)
-        return make(seed, index, *args)
+        return make(seed, index, *args, **kwargs)
 
     def recording_build(arch):
         nets.append(build(arch))
@@ -271,3 +272,38 @@ def test_two_processes_train_identically_reproducibly_and_resume(tmp_path):
     assert budget.meta["steps"] == "1" and budget.meta["world_size"] == "2"
     with pytest.raises(ValueError, match=r"written by a run of 2 process\(es\), this one has 1"):
         train(TINY, tmp_path / "part.safetensors", progress=False, resume=True)
+
+
+def test_worker_batches_are_make_batch_in_shared_slots_channels_last():
+    # two data workers of process 1 of 2: step i is global batch 2i + 1, made by worker i mod 2
+    # into its ring of slots; each batch as make_batch and loss_weight make it, channels-last
+    cfg = TrainConfig(**{**TINY.__dict__, "workers": 2, "views": 2})
+    with _Batches(cfg, 3, 3 + 2 * _Batches.SLOTS + 1, rank=1, world=2) as batches:
+        steps = list(range(batches.start, batches.stop))
+        for i, (x, y, w) in zip(steps, batches, strict=True):
+            ex, ey, em = make_batch(cfg.seed, 2 * i + 1, cfg.batch_size, cfg.views)
+            assert x.is_contiguous(memory_format=torch.channels_last)
+            assert np.array_equal(x.numpy(), ex) and np.array_equal(y.numpy(), ey)
+            assert torch.equal(w, loss_weight(cfg, ex, ey, em))
+        procs = [p for p, *_ in batches.workers]
+    assert procs and not any(p.is_alive() for p in procs)  # leaving the block ends them
+
+
+def test_a_failing_data_worker_raises_in_the_training_process(monkeypatch):
+    def failing_batch(seed, index, *args, **kwargs):
+        if index == 2:
+            raise ValueError("no scene for batch 2")
+        return make_batch(seed, index, *args, **kwargs)
+
+    monkeypatch.setattr(costmap.train, "make_batch", failing_batch)  # the forked worker's too
+    cfg = TrainConfig(**{**TINY.__dict__, "workers": 1})
+    with _Batches(cfg, 0, 4) as batches, pytest.raises(RuntimeError) as info:
+        for _ in batches:
+            pass
+    assert "the data worker failed making step 2" in str(info.value)
+    assert "ValueError: no scene for batch 2" in str(info.value)  # the worker's traceback
+
+
+def test_an_unknown_mixture_is_refused():
+    with pytest.raises(ValueError, match="unknown mixture 'nope'; choose one of paper, limits"):
+        TrainConfig(mixture="nope")
