@@ -109,6 +109,9 @@ class TrainConfig:
         if self.precision not in PRECISIONS:
             msg = f"precision must be one of {', '.join(PRECISIONS)}, got {self.precision!r}"
             raise ValueError(msg)
+        if self.workers < 0:
+            msg = f"workers must be ≥ 0 (0 generates in the training process), got {self.workers}"
+            raise ValueError(msg)
         if self.mixture not in MIXTURES:
             msg = f"unknown mixture {self.mixture!r}; choose one of {', '.join(MIXTURES)}"
             raise ValueError(msg)

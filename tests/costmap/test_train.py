@@ -304,6 +304,8 @@ def test_a_failing_data_worker_raises_in_the_training_process(monkeypatch):
     assert "ValueError: no scene for batch 2" in str(info.value)  # the worker's traceback
 
 
-def test_an_unknown_mixture_is_refused():
+def test_an_unknown_mixture_and_negative_workers_are_refused():
     with pytest.raises(ValueError, match="unknown mixture 'nope'; choose one of paper, limits"):
         TrainConfig(mixture="nope")
+    with pytest.raises(ValueError, match=r"workers must be ≥ 0 .*, got -1"):
+        TrainConfig(workers=-1)
