@@ -14,8 +14,12 @@ there is no package to look an executable up in; ``socialnav`` is the executable
 or its path (a virtual environment's ``bin/socialnav``). This file uses only the ``launch``
 package, which ``ros2 launch`` always has. The node publishes /social_costmap transient-local
 (latched), as Nav2's StaticLayer expects with ``map_subscribe_transient_local: true`` (see
-config/nav2_social_costmap.yaml). On shutdown (Ctrl-C) launch sends the node SIGINT; it prints its
-summary and exits.
+config/nav2_social_costmap.yaml). Under Fast DDS the node runs with the profile
+config/fastdds_live.xml (its reliable writers announce every 100 ms, not every 3 s: a lost
+sample is repaired within about 100 ms; README, "Live on the robot") unless
+FASTDDS_DEFAULT_PROFILES_FILE is set or ``fastdds_profile:=`` names another; other RMWs ignore
+it. The camera driver wants the same profile, set where it is launched. On shutdown (Ctrl-C)
+launch sends the node SIGINT; it prints its summary and exits.
 """
 
 from pathlib import Path
@@ -24,7 +28,9 @@ from pathlib import Path
 # repository's launch/ folder, ruff would sort "from launch..." imports as first-party)
 import launch
 
-DEFAULT_PARAMS = Path(__file__).resolve().parent.parent / "config" / "tiago_ros2.yaml"
+CONFIG = Path(__file__).resolve().parent.parent / "config"
+DEFAULT_PARAMS = CONFIG / "tiago_ros2.yaml"
+DEFAULT_FASTDDS_PROFILE = CONFIG / "fastdds_live.xml"
 
 
 def generate_launch_description() -> launch.LaunchDescription:
@@ -33,6 +39,7 @@ def generate_launch_description() -> launch.LaunchDescription:
     socialnav = launch.substitutions.LaunchConfiguration("socialnav")
     node_name = launch.substitutions.LaunchConfiguration("node_name")
     use_sim_time = launch.substitutions.LaunchConfiguration("use_sim_time")
+    fastdds_profile = launch.substitutions.LaunchConfiguration("fastdds_profile")
     return launch.LaunchDescription(
         [
             launch.actions.DeclareLaunchArgument(
@@ -55,6 +62,14 @@ def generate_launch_description() -> launch.LaunchDescription:
                 choices=["true", "false"],
                 description="use /clock (simulation, a bag played with --clock)",
             ),
+            launch.actions.DeclareLaunchArgument(
+                "fastdds_profile",
+                default_value=launch.substitutions.EnvironmentVariable(
+                    "FASTDDS_DEFAULT_PROFILES_FILE", default_value=str(DEFAULT_FASTDDS_PROFILE)
+                ),
+                description="the node's Fast DDS XML profile (default: "
+                "$FASTDDS_DEFAULT_PROFILES_FILE, else config/fastdds_live.xml)",
+            ),
             launch.actions.ExecuteProcess(
                 name=node_name,
                 cmd=[
@@ -69,6 +84,7 @@ def generate_launch_description() -> launch.LaunchDescription:
                     "-p",
                     ["use_sim_time:=", use_sim_time],
                 ],
+                additional_env={"FASTDDS_DEFAULT_PROFILES_FILE": fastdds_profile},
                 output="screen",
                 # SIGINT first (the node stops cleanly on it), SIGTERM after this many seconds
                 sigterm_timeout="10",

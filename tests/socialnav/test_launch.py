@@ -138,6 +138,9 @@ def _fake_launch(monkeypatch) -> tuple[type, type]:
     mods["launch.actions"].DeclareLaunchArgument = declare
     mods["launch.actions"].ExecuteProcess = execute
     mods["launch.substitutions"].LaunchConfiguration = lambda name: f"<{name}>"
+    mods["launch.substitutions"].EnvironmentVariable = lambda name, default_value: (
+        f"${{{name}:-{default_value}}}"
+    )
     for name, mod in mods.items():
         monkeypatch.setitem(sys.modules, name, mod)
     return declare, execute
@@ -158,7 +161,9 @@ def test_ros2_launch_file_runs_the_node_with_its_ros_args(tmp_path, monkeypatch)
         "socialnav": "socialnav",
         "node_name": "socialnav",
         "use_sim_time": "false",
+        "fastdds_profile": f"${{FASTDDS_DEFAULT_PROFILES_FILE:-{CONFIG / 'fastdds_live.xml'}}}",
     }
+    assert (CONFIG / "fastdds_live.xml").is_file()
     (proc,) = [e for e in entities if isinstance(e, execute)]
     cmd = ["".join(c) if isinstance(c, list) else c for c in proc.kwargs["cmd"]]
     assert cmd == [
@@ -174,6 +179,7 @@ def test_ros2_launch_file_runs_the_node_with_its_ros_args(tmp_path, monkeypatch)
         "use_sim_time:=<use_sim_time>",
     ]
     assert proc.kwargs["output"] == "screen"
+    assert proc.kwargs["additional_env"] == {"FASTDDS_DEFAULT_PROFILES_FILE": "<fastdds_profile>"}
 
 
 @pytest.mark.skipif(
