@@ -209,8 +209,9 @@ def run_evaluation(
     n: int | None = None,
     seed: int | None = None,
     workers: int = 2,
+    cfg: PlannerConfig = PlannerConfig(),
 ) -> dict[str, dict[str, SetResult]]:
-    """Success of each model and of no social map on each test set.
+    """Success of each model and of no social map on each test set, planned with ``cfg``.
 
     Returns:
         ``{set name: {source: result}}`` with sources the model names and ``"no social map"``.
@@ -222,12 +223,13 @@ def run_evaluation(
         scenes = load_test_set(name, n, seed)
         pairs = [(s.people, s.goal) for s in scenes]
         res = {
-            k: evaluate_costs(m.predict_scenes(pairs), scenes, workers=workers)
+            k: evaluate_costs(m.predict_scenes(pairs), scenes, cfg=cfg, workers=workers)
             for k, m in models.items()
         }
         res["no social map"] = evaluate_costs(
             np.zeros((len(scenes), GRID.size, GRID.size), dtype=np.float32),
             scenes,
+            cfg=cfg,
             workers=workers,
         )
         out[name] = res

@@ -4,6 +4,11 @@ A cell is blocked when its social cost is ≥ ``obstacle_threshold`` or a person
 Lower costs make a step dearer: a step of length L between cells a and b costs
 ``L · (1 + cost_weight · (cost[a] + cost[b]) / 2)``. A diagonal step is refused when both cells
 beside it are blocked (no corner cutting through a wall drawn on the diagonal).
+
+The default weight is that of the planner the paper deployed, Nav2's NavFn (its "wavefront
+Dijkstra"), fed our map through a StaticLayer: the layer turns a published value of 100·c into
+the Nav2 cost v = 254·c, and NavFn gives a cell the cost 50 + 0.8·v (``COST_NEUTRAL``,
+``COST_FACTOR`` in ``navfn.hpp``), 1 + 4.064·c times that of a free cell.
 """
 
 from __future__ import annotations
@@ -17,7 +22,10 @@ from scipy.sparse.csgraph import dijkstra
 
 from costmap.errors import GridError
 
-__all__ = ["PlannerConfig", "blocked_cells", "plan"]
+__all__ = ["NAVFN_COST_WEIGHT", "PlannerConfig", "blocked_cells", "plan"]
+
+#: How much dearer than a free cell NavFn makes a cell per unit of social cost (0.8 · 254 / 50).
+NAVFN_COST_WEIGHT = 0.8 * 254 / 50
 
 
 @dataclass(frozen=True)
@@ -27,11 +35,12 @@ class PlannerConfig:
     Attributes:
         obstacle_threshold: social cost at or above which a cell is a social obstacle.
         cost_weight: how much a cell's social cost below the threshold lengthens a step; 0 makes
-            the planner ignore graded costs, large values make it keep far from any cost.
+            the planner ignore graded costs, large values make it keep far from any cost; the
+            default weighs them as Nav2's NavFn does (``NAVFN_COST_WEIGHT``).
     """
 
     obstacle_threshold: float = 0.5
-    cost_weight: float = 1.0
+    cost_weight: float = NAVFN_COST_WEIGHT
 
 
 @lru_cache(maxsize=4)

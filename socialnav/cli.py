@@ -58,8 +58,11 @@ def _cmd_eval(args: argparse.Namespace) -> int:
     from costmap.errors import CostmapError
     from costmap.evaluate import evaluation_table, run_evaluation
     from costmap.model import DEFAULT_WEIGHTS, load_model
+    from costmap.planner import PlannerConfig
     from costmap.scenes import SET_GROUPS
 
+    if args.cost_weight is not None and not args.cost_weight >= 0:
+        raise UserError(f"--cost-weight must be ≥ 0, got {args.cost_weight}")
     names = list(SET_GROUPS.get(args.set, (args.set,)))
     try:
         models = {"ours": load_model(args.model)}
@@ -73,7 +76,10 @@ def _cmd_eval(args: argparse.Namespace) -> int:
     except CostmapError as err:
         raise UserError(str(err)) from err
     t0 = time.perf_counter()
-    results = run_evaluation(names, models, n=args.n, seed=args.seed, workers=args.workers)
+    cfg = PlannerConfig()
+    if args.cost_weight is not None:
+        cfg = PlannerConfig(cost_weight=args.cost_weight)
+    results = run_evaluation(names, models, n=args.n, seed=args.seed, workers=args.workers, cfg=cfg)
     print(evaluation_table(results))
     for name, model in models.items():
         print(
@@ -406,6 +412,12 @@ def _parser() -> argparse.ArgumentParser:
     e.add_argument("--model", help="weights to evaluate; default: the shipped model")
     e.add_argument("--paper-model", help="weights of the paper architecture to compare with")
     e.add_argument("--workers", type=int, default=2, help="planning processes (default: 2)")
+    e.add_argument(
+        "--cost-weight",
+        type=float,
+        help="how much the planner lengthens a step per unit of social cost below 0.5 "
+        "(default: 4.064, as Nav2's NavFn; the evaluation used 1 before 2026-12-17)",
+    )
     e.set_defaults(func=_cmd_eval)
 
     k = sub.add_parser("calib", help="estimate the camera pose from the floor; compare with TF")

@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 
 from costmap.errors import GridError
-from costmap.planner import PlannerConfig, plan
+from costmap.planner import NAVFN_COST_WEIGHT, PlannerConfig, plan
 
 
 def _length(path):
@@ -49,6 +49,21 @@ def test_threshold_and_graded_costs():
     cost[2, 1:4] = 0.5  # at the threshold: an obstacle
     detour = plan(cost, (2, 0), (2, 4), cfg=PlannerConfig(cost_weight=0.0))
     assert len(detour) == 5 and all(cost[r, c] < 0.5 for r, c in detour)
+
+
+def test_default_weight_is_navfn_and_decides_a_hand_computed_detour():
+    # NavFn: a cell of Nav2 cost v costs 50 + 0.8·v, and the StaticLayer makes v = 254·c
+    assert pytest.approx((50 + 0.8 * 254) / 50 - 1) == NAVFN_COST_WEIGHT
+    assert PlannerConfig().cost_weight == NAVFN_COST_WEIGHT
+    cost = np.zeros((5, 5))
+    cost[2, 1:4] = 0.1
+    # straight along row 2: 4 + 3·w·0.1; around through row 1 or 3: 2 + 2·√2 (free cells),
+    # so the straight line wins for w·0.1 < (2·√2 − 2) / 3 = 0.276: w = 1 yes, NavFn's 4.064 no
+    straight = plan(cost, (2, 0), (2, 4), cfg=PlannerConfig(cost_weight=1.0))
+    assert straight.tolist() == [[2, c] for c in range(5)]
+    around = plan(cost, (2, 0), (2, 4))
+    assert _length(around) == pytest.approx(2 + 2 * np.sqrt(2))
+    assert not any(r == 2 and 1 <= c <= 3 for r, c in around)
 
 
 def test_people_cells_are_obstacles_and_blocked_ends():

@@ -64,7 +64,7 @@ def test_shipped_weights_keep_their_success_on_100_scenes(model, name):
 
 def test_shipped_weights_beat_the_paper_on_its_three_sets(model):
     # the paper's three sets in full (400 / 300 / 300 scenes, as `socialnav eval`): the shipped
-    # weights score 99.5 / 99 / 100 against the paper's 95.75 / 98.67 / 97.33; the project's
+    # weights score 99.5 / 99.33 / 100 against the paper's 95.75 / 98.67 / 97.33; the project's
     # target of 99.5 on each is not met on groups yet (costmap/MODEL.md)
     from costmap.evaluate import PAPER_SUCCESS, run_evaluation
 
@@ -76,10 +76,10 @@ def test_shipped_weights_beat_the_paper_on_its_three_sets(model):
 
 
 def test_closing_is_what_lifts_the_queue_sets(model):
-    # without the closing the same weights fail 9 scenes of these three sets, with it 4
-    # (queue 3 → 2, mixed 1 → 0, queue-groups 5 → 2; groups 3 either way)
+    # without the closing the same weights fail 8 scenes of these three sets, with it 4
+    # (queue 3 → 2, queue-groups 5 → 2, mixed none either way; groups 2 either way)
     raw = load_model(closing=1)
-    for name, n_raw, n_closed in (("queue", 3, 2), ("mixed", 1, 0), ("queue-groups", 5, 2)):
+    for name, n_raw, n_closed in (("queue", 3, 2), ("mixed", 0, 0), ("queue-groups", 5, 2)):
         scenes = load_test_set(name)
         pairs = [(s.people, s.goal) for s in scenes]
         fails = [

@@ -88,6 +88,9 @@ def test_eval_prints_table(weights, capsys):
 def test_positive_counts(capsys):
     assert main(["eval", "--n", "0"]) == 2
     assert "--n must be positive" in capsys.readouterr().err
+    for bad in ("-1", "nan"):
+        assert main(["eval", "--cost-weight", bad]) == 2
+        assert f"--cost-weight must be ≥ 0, got {float(bad)}" in capsys.readouterr().err
 
 
 def test_device_reaches_the_detector_options(tmp_path, monkeypatch, capsys):
