@@ -40,7 +40,7 @@ from bags.convert import (
 from bags.errors import DecodeError
 from calib.camera import CameraModel
 from calib.errors import CalibError
-from calib.records import RgbdFrame, Scan
+from calib.records import JPEG_MAGIC, RgbdFrame, Scan
 from calib.tf import TfBuffer
 
 __all__ = [
@@ -295,11 +295,14 @@ def decode_pair(
 ) -> RgbdFrame | None:
     """An RgbdFrame from colour and depth messages (raw or compressed); None, with the reason
     counted in ``skipped``, when they cannot be decoded or their sizes differ."""
+    jpeg = None
     try:
         if hasattr(rgb_msg, "encoding"):
             rgb = image_to_rgb(rgb_msg)
         else:
             rgb = compressed_image_to_rgb(rgb_msg)
+            data = bytes(rgb_msg.data)
+            jpeg = data if data.startswith(JPEG_MAGIC) else None
         if hasattr(depth_msg, "encoding"):
             depth = depth_to_array(depth_msg)
         else:
@@ -312,4 +315,4 @@ def decode_pair(
         return None
     if not camera.frame_id:
         camera = replace(camera, frame_id=str(rgb_msg.header.frame_id).lstrip("/"))
-    return RgbdFrame(stamp, rgb, depth, camera)
+    return RgbdFrame(stamp, rgb, depth, camera, rgb_jpeg=jpeg)

@@ -12,7 +12,10 @@ import numpy as np
 from calib.camera import CameraModel
 from calib.errors import CalibError
 
-__all__ = ["PersonObservation", "RgbdFrame", "Scan"]
+__all__ = ["JPEG_MAGIC", "PersonObservation", "RgbdFrame", "Scan"]
+
+#: The first bytes of every JPEG file (SOI marker and the next marker's 0xFF).
+JPEG_MAGIC = b"\xff\xd8\xff"
 
 
 @dataclass(frozen=True)
@@ -24,14 +27,20 @@ class RgbdFrame:
         rgb: (H, W, 3) uint8, RGB order.
         depth: (H, W) float32 [m], NaN where invalid, registered to ``rgb``.
         camera: intrinsics of the colour camera (its ``frame_id`` is the optical frame).
+        rgb_jpeg: the colour image as it arrived when that was a JPEG (a CompressedImage),
+            ``rgb`` decoded from it; None otherwise. The viewer logs it as it is.
     """
 
     stamp_ns: int
     rgb: np.ndarray
     depth: np.ndarray
     camera: CameraModel
+    rgb_jpeg: bytes | None = field(default=None, repr=False)
 
     def __post_init__(self) -> None:
+        if self.rgb_jpeg is not None and not self.rgb_jpeg.startswith(JPEG_MAGIC):
+            msg = f"rgb_jpeg: not a JPEG (starts with {self.rgb_jpeg[:3]!r})"
+            raise CalibError(msg)
         h, w = self.camera.height, self.camera.width
         if self.rgb.shape != (h, w, 3) or self.rgb.dtype != np.uint8:
             msg = f"rgb: expected uint8 shape ({h}, {w}, 3), got {self.rgb.dtype} {self.rgb.shape}"

@@ -29,6 +29,7 @@ from typing import Any
 
 import numpy as np
 
+from calib.records import RgbdFrame
 from socialnav.pipeline import FrameResult
 
 __all__ = ["DEPTH_EVERY", "DEPTH_MODES", "DEPTH_SCALE", "RerunSink", "blueprint"]
@@ -191,7 +192,8 @@ class RerunSink:
             panel and point cloud then update less often.
         depth_scale: log depth at 1/this of the resolution (1: full); the point cloud thins by
             its square. Full depth, ``depth_every=1, depth_scale=1``, is ≈5 MB/s.
-        jpeg_quality: of the colour image (1..100).
+        jpeg_quality: of the colour image when it must be encoded (1..100); a camera's JPEG
+            (a CompressedImage) is logged as it came.
 
     Raises:
         ValueError: ``depth_every`` or ``depth_scale`` below 1, or a bad ``jpeg_quality``.
@@ -323,6 +325,12 @@ class RerunSink:
             self._log_costmap(r, yaw)
         self.frames += 1
 
+    def _image(self, rgbd: RgbdFrame) -> Any:
+        """The colour image as JPEG: the camera's own bytes when it sent JPEG, else encoded."""
+        if rgbd.rgb_jpeg is not None:
+            return self.rr.EncodedImage(contents=rgbd.rgb_jpeg, media_type="image/jpeg")
+        return self.rr.Image(rgbd.rgb).compress(jpeg_quality=self.jpeg_quality)
+
     def _log_camera(self, r: FrameResult) -> None:
         rr, rec = self.rr, self.rec
         cam = r.frame.rgbd.camera
@@ -336,7 +344,7 @@ class RerunSink:
                 camera_xyz=rr.ViewCoordinates.RDF,
                 image_plane_distance=0.5,
             ),
-            rr.Image(r.frame.rgbd.rgb).compress(jpeg_quality=self.jpeg_quality),
+            self._image(r.frame.rgbd),
         )
         det = r.detections
         ids = _box_tracks(r)

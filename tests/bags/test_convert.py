@@ -137,6 +137,34 @@ def test_compressed_colour_and_depth():
         compressed_image_to_rgb(Ns(format="jpeg", data=b"garbage"))
 
 
+def test_decode_pair_keeps_a_cameras_jpeg_and_nothing_else():
+    from collections import Counter
+
+    from bags.frames import decode_pair
+    from calib.camera import CameraModel
+    from calib.errors import CalibError
+    from calib.records import RgbdFrame
+
+    cam = CameraModel(8, 6, np.array([[5.0, 0, 3.5], [0, 5.0, 2.5], [0, 0, 1]]), [], "none", "c")
+    rgb = np.zeros((6, 8, 3), np.uint8)
+    rgb[..., 1] = 180
+    depth = _img(np.full((6, 8), 2.0, np.float32), "32FC1")
+    jpeg = cv2.imencode(".jpg", rgb[..., ::-1])[1].tobytes()
+    png = cv2.imencode(".png", rgb[..., ::-1])[1].tobytes()
+    skipped: Counter[str] = Counter()
+    frames = [
+        decode_pair(1, Ns(header=HDR, format=fmt, data=data), depth, cam, skipped)
+        for fmt, data in (("bgr8; jpeg compressed bgr8", jpeg), ("png", png))
+    ]
+    frames.append(decode_pair(1, _img(rgb, "rgb8"), depth, cam, skipped))
+    assert not skipped
+    assert frames[0].rgb_jpeg == jpeg and frames[1].rgb_jpeg is None and frames[2].rgb_jpeg is None
+    assert np.array_equal(frames[1].rgb, rgb) and np.array_equal(frames[2].rgb, rgb)
+    assert np.abs(frames[0].rgb.astype(int) - rgb).max() <= 3  # the JPEG, decoded
+    with pytest.raises(CalibError, match="rgb_jpeg: not a JPEG"):
+        RgbdFrame(1, rgb, frames[0].depth, cam, rgb_jpeg=png)
+
+
 def test_camera_info_ros1_and_ros2():
     k = [500.0, 0, 320, 0, 501, 240, 0, 0, 1]
     ros2 = Ns(

@@ -173,6 +173,31 @@ def test_boxes_carry_track_ids_and_the_map_is_in_cells(tmp_path):
     assert len(got["/map/path"][0]["LineStrips2D:strips"]) == 1
 
 
+def test_a_cameras_jpeg_is_logged_as_it_came_and_raw_colour_is_encoded(tmp_path):
+    import dataclasses
+
+    import cv2
+
+    raw = _result(0)
+    ok, buf = cv2.imencode(".jpg", raw.frame.rgbd.rgb[..., ::-1], [cv2.IMWRITE_JPEG_QUALITY, 30])
+    assert ok
+    jpeg = buf.tobytes()
+    rgbd = dataclasses.replace(raw.frame.rgbd, rgb_jpeg=jpeg)
+    sent = dataclasses.replace(raw, frame=dataclasses.replace(raw.frame, rgbd=rgbd))
+    rrd = tmp_path / "r.rrd"
+    sink = RerunSink(rrd, jpeg_quality=95)
+    sink(sent)
+    sink(_result(1))
+    sink.close()
+    first, second = _read(rrd)["/world/camera/image"]
+    assert bytes(first["EncodedImage:blob"][0]) == jpeg  # not decoded and encoded again
+    assert second["EncodedImage:media_type"] == ["image/jpeg"]
+    encoded = bytes(second["EncodedImage:blob"][0])
+    assert encoded.startswith(b"\xff\xd8\xff") and encoded != jpeg
+    back = cv2.imdecode(np.frombuffer(encoded, np.uint8), cv2.IMREAD_COLOR)[..., ::-1]
+    assert back.shape == (CAM.height, CAM.width, 3)
+
+
 def test_depth_every_nth_frame_reduced_by_default_full_on_request(tmp_path):
     counts = {}
     for name, kw, every, size in (
