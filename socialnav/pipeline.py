@@ -89,12 +89,15 @@ class FrameResult:
 
     ``people`` (n, 2) are the confirmed and remembered tracks the cost map was made from, in
     the world frame; ``costmap`` is None on frames where the network did not run; ``goal_xy``
-    is the goal the network was given (None without one, or when it lies outside the grid).
+    is the goal the network was given (None without one, or when it lies outside the grid);
+    ``robot_yaw`` is the robot frame's heading in the world frame [rad] (0 with a calibration
+    file, whose world is the robot's frame).
     """
 
     frame: SensorFrame
     world_from_camera: Transform
     robot_xy: np.ndarray
+    robot_yaw: float
     detections: Detections
     observations: list
     tracks: list[Track]
@@ -222,7 +225,7 @@ class FrameProcessor:
             pose = _camera_pose(tf, frame, self.calibration, cfg, self.world, self.warn)
         if pose is None:
             return None
-        world_from_camera, robot_xy, scan_pose = pose
+        world_from_camera, robot_xy, robot_yaw, scan_pose = pose
         with stages("detect"):
             det = self.detector.detect(frame.rgbd.rgb)
         with stages("localise"):
@@ -287,7 +290,17 @@ class FrameProcessor:
             )
             self.counts["costmaps"] += 1
         return FrameResult(
-            frame, world_from_camera, robot_xy, det, obs, tracks, people, costmap, goal, scan_pose
+            frame,
+            world_from_camera,
+            robot_xy,
+            robot_yaw,
+            det,
+            obs,
+            tracks,
+            people,
+            costmap,
+            goal,
+            scan_pose,
         )
 
     def summary(self, skipped: Counter[str], wall: float) -> dict[str, Any]:
@@ -489,8 +502,9 @@ def _camera_pose(
     cfg: Config,
     world: str,
     warn: _Warnings,
-) -> tuple[Transform, np.ndarray, Transform | None] | None:
-    """(world ← camera, robot xy, world ← scanner at the scan's stamp), or None (skipped)."""
+) -> tuple[Transform, np.ndarray, float, Transform | None] | None:
+    """(world ← camera, robot xy, robot heading [rad], world ← scanner at the scan's stamp), or
+    None (skipped)."""
     stamp = frame.rgbd.stamp_ns
     cam_frame = frame.rgbd.camera.frame_id
     if calibration is not None:
@@ -501,7 +515,7 @@ def _camera_pose(
                 scan_pose = tf.lookup(cfg.robot_frame, frame.scan.frame_id, frame.scan.stamp_ns)
             except TfLookupError:
                 scan_pose = None
-        return calibration.pose, robot_xy, scan_pose
+        return calibration.pose, robot_xy, 0.0, scan_pose
     try:
         world_from_camera = tf.lookup(world, cam_frame, stamp)
         robot = tf.lookup(world, cfg.robot_frame, stamp)
@@ -512,7 +526,8 @@ def _camera_pose(
             warn(f"no camera pose: {type(err).__name__}")
         return None
     scan_pose = _scan_pose(tf, frame.scan, world, stamp)
-    return world_from_camera, robot.translation[:2].copy(), scan_pose
+    yaw = math.atan2(robot.rotation[1, 0], robot.rotation[0, 0])
+    return world_from_camera, robot.translation[:2].copy(), yaw, scan_pose
 
 
 def _scan_pose(tf: TfBuffer, scan: Scan | None, world: str, image_ns: int) -> Transform | None:

@@ -142,13 +142,6 @@ def _circle(radius: float, n: int = 33) -> np.ndarray:
     return radius * np.column_stack([np.cos(a), np.sin(a)])
 
 
-def _heading(r: FrameResult) -> float:
-    """The robot's heading [rad]: the camera's optical axis on the floor (TIAGo's head faces
-    forward unless it pans)."""
-    z = r.world_from_camera.rotation[:, 2]
-    return float(math.atan2(z[1], z[0])) if math.hypot(z[0], z[1]) > 1e-6 else 0.0
-
-
 def _box_tracks(r: FrameResult) -> list[int | None]:
     """For each detection box, the id of the track its observation updated (None: none).
 
@@ -288,7 +281,7 @@ class RerunSink:
         rr, rec = self.rr, self.rec
         stamp = r.frame.rgbd.stamp_ns
         rec.set_time("ros_time", timestamp=np.datetime64(stamp, "ns"))
-        yaw = _heading(r)
+        yaw = r.robot_yaw  # the base's heading, whichever way the head pans
         rec.log(
             "world/robot",
             rr.Transform3D(

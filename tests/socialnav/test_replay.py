@@ -117,9 +117,10 @@ def test_calibration_file_replaces_tf(tmp_path, model):
         model,
         cfg,
         progress=False,
-        sink=lambda r: seen.append(r.frame.rgbd.camera.K[0, 0]),
+        sink=lambda r: seen.append((r.frame.rgbd.camera.K[0, 0], r.robot_yaw)),
     )
-    assert seen == [12.0] * 4  # the file's intrinsics, not the recording's (10)
+    # the file's intrinsics, not the recording's (10); its world is the robot's frame: heading 0
+    assert seen == [(12.0, 0.0)] * 4
     assert s["frames"]["processed"] == 4 and s["camera_pose"] == "calibration"
     assert s["world_frame"] == "base_footprint"
 
@@ -403,3 +404,30 @@ def test_goal_outside_the_grid_is_ignored_and_said_once(tmp_path, model, capsys)
         [bag], tmp_path / "near", OnePerson(), model, Config(goal=(5.0, 0.0)), progress=False
     )
     assert near["frames_goal_outside_grid"] == 0
+
+
+def test_the_robots_heading_is_its_base_frames_not_the_cameras():
+
+    from bags.frames import SensorFrame
+    from calib.camera import CameraModel
+    from calib.records import RgbdFrame
+    from calib.tf import TfBuffer
+    from calib.transform import Transform, rpy_to_matrix
+    from socialnav.pipeline import _camera_pose, _Warnings
+
+    cam = CameraModel(8, 6, np.array([[5.0, 0, 3.5], [0, 5.0, 2.5], [0, 0, 1]]), [], "none", "c")
+    rgbd = RgbdFrame(1_000, np.zeros((6, 8, 3), np.uint8), np.ones((6, 8), np.float32), cam)
+    tf = TfBuffer()
+    base = Transform(rpy_to_matrix(0.0, 0.0, 2.5), np.array([3.0, -1.0, 0.0]))
+    tf.set_transform("odom", "base_footprint", 1_000, base)
+    # the head panned 1 rad to the left, the optical frame z forward
+    head = rpy_to_matrix(0.0, 0.0, 1.0) @ rpy_to_matrix(-math.pi / 2, 0.0, -math.pi / 2)
+    tf.set_transform("base_footprint", "c", 0, Transform(head, np.array([0, 0, 1.0])), static=True)
+    warn = _Warnings("test", True, print)
+    got = _camera_pose(tf, SensorFrame(rgbd, None, None), None, Config(), "odom", warn)
+    assert got is not None and not warn.counts
+    world_from_camera, robot_xy, robot_yaw, scan_pose = got
+    np.testing.assert_allclose(robot_xy, [3.0, -1.0])
+    assert robot_yaw == pytest.approx(2.5) and scan_pose is None
+    axis = world_from_camera.rotation[:, 2]  # the camera looks 3.5 rad round, not 2.5
+    assert math.atan2(axis[1], axis[0]) == pytest.approx(3.5 - 2 * math.pi)

@@ -102,8 +102,9 @@ def _track(id_, xy, state="confirmed", seen_ns=0):
     return Track(id_, np.asarray(xy, float), np.zeros(2), 0.04 * np.eye(2), state, seen_ns)
 
 
-def _result(k, robot_xy=(1.0, 2.0), yaw=0.5, goal=(4.0, 2.0)):
-    """Frame k: two boxes, one of which fed track 7 (seen now); a memory; a cost map."""
+def _result(k, robot_xy=(1.0, 2.0), yaw=0.5, goal=(4.0, 2.0), pan=0.0):
+    """Frame k: two boxes, one of which fed track 7 (seen now); a memory; a cost map. The robot
+    heads ``yaw``, its head turned ``pan`` from that."""
     ns = 5 * SEC + k * SEC // 10
     rng = np.random.default_rng(k)
     rgb = rng.integers(0, 255, (CAM.height, CAM.width, 3), dtype=np.uint8)
@@ -111,7 +112,7 @@ def _result(k, robot_xy=(1.0, 2.0), yaw=0.5, goal=(4.0, 2.0)):
     robot_xy = np.asarray(robot_xy, float)
     # the camera 1 m up, looking along the robot's heading
     optical = rpy_to_matrix(-np.pi / 2, 0.0, -np.pi / 2)
-    pose = Transform(rpy_to_matrix(0.0, 0.0, yaw) @ optical, np.array([*robot_xy, 1.0]))
+    pose = Transform(rpy_to_matrix(0.0, 0.0, yaw + pan) @ optical, np.array([*robot_xy, 1.0]))
     boxes = np.array([[10.0, 5.0, 20.0, 40.0], [40.0, 8.0, 50.0, 30.0]])
     det = Detections(boxes, np.array([0.9, 0.4]))
     seen_xy = robot_xy + np.array([2.0, 0.0])
@@ -125,6 +126,7 @@ def _result(k, robot_xy=(1.0, 2.0), yaw=0.5, goal=(4.0, 2.0)):
         SensorFrame(RgbdFrame(ns, rgb, depth, CAM), None, None),
         pose,
         robot_xy,
+        yaw,
         det,
         obs,
         tracks,
@@ -154,7 +156,7 @@ def test_boxes_carry_track_ids_and_the_map_is_in_cells(tmp_path):
     assert (fmt["width"], fmt["height"]) == (GRID.size, GRID.size)
     classes = next(r for r in cost if "AnnotationContext:context" in r)
     assert len(classes["AnnotationContext:context"][0]) == 101  # hover: the cost of a cell
-    # the robot turned by its heading (the camera's axis on the floor)
+    # the robot turned by its heading
     robot = got["/world/robot"][0]
     np.testing.assert_allclose(robot["Transform3D:translation"], [[1.0, 2.0, 0.0]])
     np.testing.assert_allclose(
@@ -171,6 +173,23 @@ def test_boxes_carry_track_ids_and_the_map_is_in_cells(tmp_path):
     assert got["/world/memories/body"][0]["Cylinders3D:labels"] == ["3"]
     assert len(got["/world/path"][0]["LineStrips3D:strips"]) == 1
     assert len(got["/map/path"][0]["LineStrips2D:strips"]) == 1
+
+
+def test_the_robot_heads_as_its_base_when_the_head_pans(tmp_path):
+    rrd = tmp_path / "r.rrd"
+    sink = RerunSink(rrd)
+    sink(_result(0, yaw=0.5, pan=-0.9))  # the camera looks 0.4 rad to the right of +x
+    sink.close()
+    got = _read(rrd)
+    robot = got["/world/robot"][0]
+    np.testing.assert_allclose(
+        robot["Transform3D:quaternion"], [[0.0, 0.0, np.sin(0.25), np.cos(0.25)]], atol=1e-6
+    )
+    # the heading line on the map from above (cells, +y up): from the robot's cell 1.4 m along
+    # 0.5 rad, i.e. 7 cells
+    _, line = got["/map/robot"][0]["LineStrips2D:strips"]
+    tip = [60.0 + 7.0 * np.cos(0.5), 60.0 - 7.0 * np.sin(0.5)]
+    np.testing.assert_allclose(line, [[60.0, 60.0], tip], atol=1e-4)
 
 
 def test_a_cameras_jpeg_is_logged_as_it_came_and_raw_colour_is_encoded(tmp_path):
@@ -293,7 +312,7 @@ def sample_frames():
     for k in range(150, 156):
         ns = int(T0 + k * SEC // 10)
         rgb, z = world.sensor_frame(ns, rng)
-        robot_xy, _ = world.robot_pose(ns)
+        robot_xy, robot_yaw = world.robot_pose(ns)
         people = world.people_xy(ns)
         tracks = [_track(i, p, seen_ns=ns) for i, p in enumerate(people)]
         goal = np.array([9.8, 1.2])
@@ -304,6 +323,7 @@ def sample_frames():
                 SensorFrame(RgbdFrame(ns, rgb, z, world.camera), world.scan(ns, rng), None),
                 world.camera_pose(ns),
                 robot_xy,
+                robot_yaw,
                 Detections.empty(),
                 [],
                 tracks,
