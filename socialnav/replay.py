@@ -13,6 +13,7 @@ every recording with its status.
 from __future__ import annotations
 
 import json
+import multiprocessing
 import re
 import sys
 from collections.abc import Callable, Iterable, Iterator, Sequence
@@ -372,7 +373,12 @@ Runner = Callable[[list[_Job], Config], Iterable[tuple[_Job, dict[str, Any]]]]
 def _run_local(jobs: int) -> Runner:
     def run(work: list[_Job], cfg: Config) -> Iterable[tuple[_Job, dict[str, Any]]]:
         if jobs > 1 and len(work) > 1:
-            with ProcessPoolExecutor(jobs, initializer=_init_process, initargs=(cfg,)) as pool:
+            # spawned, not forked: a child forked while one of this process's threads (torch's,
+            # tqdm's) held a lock can wait for it forever (it did, tracing the network)
+            ctx = multiprocessing.get_context("spawn")
+            with ProcessPoolExecutor(
+                jobs, mp_context=ctx, initializer=_init_process, initargs=(cfg,)
+            ) as pool:
                 futures = {pool.submit(_in_process, j): j for j in work}
                 for fut in as_completed(futures):
                     yield futures[fut], fut.result()

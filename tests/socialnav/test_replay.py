@@ -217,10 +217,11 @@ def test_goal_option_overrides_the_recording(tmp_path, model):
     assert not math.isnan(seen[0][0])
 
 
-def test_several_recordings_in_parallel(tmp_path, monkeypatch, capsys):
+def test_several_recordings_in_parallel(tmp_path, capsys):
+    # two spawned processes, each with the real detector (a fork could hang on a lock held by
+    # one of this process's threads)
     import socialnav.replay as rp
 
-    monkeypatch.setattr(rp, "make_detector", lambda *a, **k: NoPeople())
     a = write_recording(tmp_path / "a", "mcap", n=3)
     b = write_recording(tmp_path / "b.bag", "ros1", n=3)
     out = tmp_path / "out"
