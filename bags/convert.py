@@ -22,6 +22,7 @@ from calib.transform import Transform
 
 __all__ = [
     "camera_info_to_model",
+    "compressed_bytes_to_rgb",
     "compressed_depth_to_array",
     "compressed_image_to_rgb",
     "depth_to_array",
@@ -103,10 +104,16 @@ def depth_to_array(msg: Any) -> np.ndarray:
 
 def compressed_image_to_rgb(msg: Any) -> np.ndarray:
     """sensor_msgs/CompressedImage (jpeg or png) → (H, W, 3) uint8 RGB."""
-    buf = np.frombuffer(bytes(msg.data), dtype=np.uint8)
+    return compressed_bytes_to_rgb(bytes(msg.data), str(msg.format))
+
+
+def compressed_bytes_to_rgb(data: bytes, fmt: str) -> np.ndarray:
+    """A CompressedImage's payload (jpeg or png; ``fmt`` its format, for the error) → (H, W, 3)
+    uint8 RGB."""
+    buf = np.frombuffer(data, dtype=np.uint8)
     img = cv2.imdecode(buf, cv2.IMREAD_COLOR) if buf.size else None
     if img is None:
-        msg_ = f"cannot decode compressed image (format {msg.format!r})"
+        msg_ = f"cannot decode compressed image (format {fmt!r})"
         raise DecodeError(msg_)
     return img[..., ::-1].copy()
 

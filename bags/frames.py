@@ -28,8 +28,8 @@ import numpy as np
 
 from bags.convert import (
     camera_info_to_model,
+    compressed_bytes_to_rgb,
     compressed_depth_to_array,
-    compressed_image_to_rgb,
     depth_to_array,
     image_to_rgb,
     pose_stamped_to_goal,
@@ -300,8 +300,8 @@ def decode_pair(
         if hasattr(rgb_msg, "encoding"):
             rgb = image_to_rgb(rgb_msg)
         else:
-            rgb = compressed_image_to_rgb(rgb_msg)
-            data = bytes(rgb_msg.data)
+            data = bytes(rgb_msg.data)  # one copy, decoded and kept when it is a JPEG
+            rgb = compressed_bytes_to_rgb(data, str(rgb_msg.format))
             jpeg = data if data.startswith(JPEG_MAGIC) else None
         if hasattr(depth_msg, "encoding"):
             depth = depth_to_array(depth_msg)

@@ -61,8 +61,8 @@ def _cmd_eval(args: argparse.Namespace) -> int:
     from costmap.planner import PlannerConfig
     from costmap.scenes import SET_GROUPS
 
-    if args.cost_weight is not None and not args.cost_weight >= 0:
-        raise UserError(f"--cost-weight must be ≥ 0, got {args.cost_weight}")
+    if args.cost_weight is not None and not 0 <= args.cost_weight < math.inf:
+        raise UserError(f"--cost-weight must be finite and ≥ 0, got {args.cost_weight}")
     names = list(SET_GROUPS.get(args.set, (args.set,)))
     try:
         models = {"ours": load_model(args.model)}

@@ -88,9 +88,10 @@ def test_eval_prints_table(weights, capsys):
 def test_positive_counts(capsys):
     assert main(["eval", "--n", "0"]) == 2
     assert "--n must be positive" in capsys.readouterr().err
-    for bad in ("-1", "nan"):
+    for bad in ("-1", "nan", "inf"):
         assert main(["eval", "--cost-weight", bad]) == 2
-        assert f"--cost-weight must be ≥ 0, got {float(bad)}" in capsys.readouterr().err
+        err = capsys.readouterr().err
+        assert f"--cost-weight must be finite and ≥ 0, got {float(bad)}" in err
 
 
 def test_device_reaches_the_detector_options(tmp_path, monkeypatch, capsys):

@@ -408,7 +408,6 @@ def test_goal_outside_the_grid_is_ignored_and_said_once(tmp_path, model, capsys)
 
 
 def test_the_robots_heading_is_its_base_frames_not_the_cameras():
-
     from bags.frames import SensorFrame
     from calib.camera import CameraModel
     from calib.records import RgbdFrame
