@@ -24,7 +24,6 @@ __all__ = [
     "camera_info_to_model",
     "compressed_bytes_to_rgb",
     "compressed_depth_to_array",
-    "compressed_image_to_rgb",
     "depth_to_array",
     "image_to_rgb",
     "pose_stamped_to_goal",
@@ -100,11 +99,6 @@ def depth_to_array(msg: Any) -> np.ndarray:
         return m
     msg_ = f"unsupported depth encoding {msg.encoding!r}"
     raise DecodeError(msg_)
-
-
-def compressed_image_to_rgb(msg: Any) -> np.ndarray:
-    """sensor_msgs/CompressedImage (jpeg or png) → (H, W, 3) uint8 RGB."""
-    return compressed_bytes_to_rgb(bytes(msg.data), str(msg.format))
 
 
 def compressed_bytes_to_rgb(data: bytes, fmt: str) -> np.ndarray:

@@ -7,8 +7,8 @@ import pytest
 
 from bags.convert import (
     camera_info_to_model,
+    compressed_bytes_to_rgb,
     compressed_depth_to_array,
-    compressed_image_to_rgb,
     depth_to_array,
     image_to_rgb,
     pose_stamped_to_goal,
@@ -118,7 +118,7 @@ def test_compressed_colour_and_depth():
     rgb = np.zeros((8, 8, 3), np.uint8)
     rgb[..., 0] = 200
     _, png = cv2.imencode(".png", rgb[..., ::-1])
-    assert np.array_equal(compressed_image_to_rgb(Ns(format="png", data=png.tobytes())), rgb)
+    assert np.array_equal(compressed_bytes_to_rgb(png.tobytes(), "png"), rgb)
     mm = np.array([[0, 1500]], dtype=np.uint16)
     _, dpng = cv2.imencode(".png", mm)
     msg = Ns(
@@ -134,7 +134,7 @@ def test_compressed_colour_and_depth():
     d = compressed_depth_to_array(msg)
     assert np.isnan(d[0, 0]) and d[0, 1] == pytest.approx(2.0)
     with pytest.raises(DecodeError, match="cannot decode compressed image"):
-        compressed_image_to_rgb(Ns(format="jpeg", data=b"garbage"))
+        compressed_bytes_to_rgb(b"garbage", "jpeg")
 
 
 def test_decode_pair_keeps_a_cameras_jpeg_and_nothing_else():
