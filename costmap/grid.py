@@ -87,16 +87,12 @@ def _splat(channel: np.ndarray, xy: np.ndarray, spec: GridSpec) -> None:
     r0 = np.floor(v).astype(np.int64)
     fu = u - c0
     fv = v - r0
-    for dr, dc, w in (
-        (0, 0, (1 - fv) * (1 - fu)),
-        (0, 1, (1 - fv) * fu),
-        (1, 0, fv * (1 - fu)),
-        (1, 1, fv * fu),
-    ):
-        r = r0 + dr
-        c = c0 + dc
-        ok = (r >= 0) & (r < spec.size) & (c >= 0) & (c < spec.size)
-        np.add.at(channel, (r[ok], c[ok]), w[ok])
+    r = np.concatenate([r0, r0, r0 + 1, r0 + 1])
+    c = np.concatenate([c0, c0 + 1, c0, c0 + 1])
+    w = np.concatenate([(1 - fv) * (1 - fu), (1 - fv) * fu, fv * (1 - fu), fv * fu])
+    ok = (r >= 0) & (r < spec.size) & (c >= 0) & (c < spec.size)
+    flat = channel.reshape(-1)  # a view: channel is a C-contiguous plane
+    flat += np.bincount(r[ok] * spec.size + c[ok], weights=w[ok], minlength=flat.size)
 
 
 #: Widths [m] of the Gaussian renderings of people and goal that follow the point channels.
@@ -106,23 +102,26 @@ INPUT_CHANNELS = 2 + 2 * len(BLUR_SIGMAS)
 
 
 def _gauss(channel: np.ndarray, xy: np.ndarray, sigma: float, spec: GridSpec) -> None:
-    """Add an unnormalised Gaussian bump (peak 1 at the exact position) per point."""
+    """Add an unnormalised Gaussian bump (peak 1 at the exact position) per point, cut off
+    3 σ (rounded up to whole cells) around the cell holding it.
+
+    A bump is separable, so all of them together are one matrix product: the per-point row
+    and column profiles (zero outside the cut-off) ``Gy.T @ Gx``.
+    """
     if len(xy) == 0:
         return
     r = int(np.ceil(3.0 * sigma / spec.resolution))
     u = (xy[:, 0] + spec.extent / 2.0) / spec.resolution - 0.5  # cell centres at integers
     v = (xy[:, 1] + spec.extent / 2.0) / spec.resolution - 0.5
-    off = np.arange(-r, r + 1)
-    cols = np.rint(u).astype(np.int64)[:, None] + off  # (n, 2r+1)
-    rows = np.rint(v).astype(np.int64)[:, None] + off
+    cells = np.arange(spec.size)
     s2 = 2.0 * (sigma / spec.resolution) ** 2
-    gx = np.exp(-((cols - u[:, None]) ** 2) / s2)
-    gy = np.exp(-((rows - v[:, None]) ** 2) / s2)
-    vals = gy[:, :, None] * gx[:, None, :]  # (n, 2r+1, 2r+1)
-    rr = np.broadcast_to(rows[:, :, None], vals.shape)
-    cc = np.broadcast_to(cols[:, None, :], vals.shape)
-    ok = (rr >= 0) & (rr < spec.size) & (cc >= 0) & (cc < spec.size)
-    np.add.at(channel, (rr[ok], cc[ok]), vals[ok])
+
+    def profile(t: np.ndarray) -> np.ndarray:
+        d = cells[None, :] - t[:, None]
+        near = np.abs(cells[None, :] - np.rint(t)[:, None]) <= r
+        return np.where(near, np.exp(-(d**2) / s2), 0.0)
+
+    channel += profile(v).T @ profile(u)
 
 
 def rasterize(

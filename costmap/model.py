@@ -10,6 +10,7 @@ import json
 import warnings
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import torch
@@ -24,6 +25,7 @@ from costmap.nets import ARCHS, build
 __all__ = [
     "CLOSING",
     "DEFAULT_WEIGHTS",
+    "RUNTIMES",
     "ClosedNet",
     "CostModel",
     "load_model",
@@ -113,18 +115,29 @@ def sliding_max(x: torch.Tensor, size: int) -> torch.Tensor:
     return out
 
 
+#: Runtimes of a single map (``CostModel.runtime``): batches always run in torch.
+RUNTIMES = ("auto", "openvino", "torch")
+
+
 class CostModel:
     """A network with its weights, ready for inference on the CPU.
 
     The network's map is closed (``closing``, default ``CLOSING``; ``ClosedNet``): a gap of one or
     two cells in a wall of social cost lets a planner cut in but no robot through.
 
+    One map at a time (the pipeline's case) runs in OpenVINO where it is installed
+    (``runtime``): 0.7 ms against torch's 1.6 ms at one thread on an AVX-512 CPU
+    (``scripts/bench_costmap.py``), in float32 (its bfloat16 moves logits by up to 0.8), the
+    costs within 1e-5 of torch's. Batches (evaluation, training checks) run in torch.
+
     Args:
         net: the network (eval mode is set here).
         arch: its architecture name.
         meta: metadata of the weights (training command, seed, metrics).
-        threads: torch intra-op threads for inference; None leaves torch's setting.
+        threads: OpenVINO's threads for a single map (None: 1); torch's are the process's
+            (``socialnav.runtime``).
         closing: size of the grey closing (odd; 1: the network's map as it is).
+        runtime: ``auto`` (OpenVINO when installed), ``openvino`` or ``torch``.
     """
 
     def __init__(
@@ -135,18 +148,49 @@ class CostModel:
         spec: GridSpec = GRID,
         threads: int | None = None,
         closing: int = CLOSING,
+        runtime: str = "auto",
     ) -> None:
         if closing < 1 or closing % 2 == 0:
             msg = f"closing must be an odd number of cells ≥ 1, got {closing}"
             raise ModelError(msg)
+        if runtime not in RUNTIMES:
+            msg = f"runtime must be one of {', '.join(RUNTIMES)}, got {runtime!r}"
+            raise ModelError(msg)
+        if runtime == "auto":
+            import importlib.util
+
+            runtime = "openvino" if importlib.util.find_spec("openvino") else "torch"
         self.arch = arch
         self.meta = dict(meta or {})
         self.spec = spec
-        if threads is not None:
-            torch.set_num_threads(threads)
+        self.runtime, self.threads = runtime, threads
         net = net.eval().to(memory_format=torch.channels_last)
         self._net = net if closing == 1 else ClosedNet(net, closing, spec.size).eval()
         self._traced: torch.jit.ScriptModule | None = None
+        self._single: Any = None
+
+    def _one(self, x: np.ndarray) -> np.ndarray:
+        """The costs (1, 1, size, size) of one input (1, C, size, size), in OpenVINO."""
+        if self._single is None:
+            import openvino as ov
+
+            shape = (1, INPUT_CHANNELS, self.spec.size, self.spec.size)
+            with torch.inference_mode(), warnings.catch_warnings():
+                warnings.simplefilter("ignore")  # tracing warnings
+                model = ov.convert_model(
+                    torch.nn.Sequential(self._net, torch.nn.Sigmoid()).eval(),
+                    example_input=torch.zeros(shape),
+                )
+            model.reshape(list(shape))
+            config = {
+                "PERFORMANCE_HINT": "LATENCY",
+                "INFERENCE_NUM_THREADS": self.threads or 1,
+                "INFERENCE_PRECISION_HINT": "f32",
+            }
+            compiled = ov.Core().compile_model(model, "CPU", config)
+            request, out = compiled.create_infer_request(), compiled.outputs[0]
+            self._single = lambda a: request.infer({0: a})[out]
+        return self._single(x)
 
     def _forward(self, x: torch.Tensor) -> torch.Tensor:
         x = x.contiguous(memory_format=torch.channels_last)
@@ -168,6 +212,8 @@ class CostModel:
         if grids.ndim != 4 or grids.shape[1:] != (c, n, n):
             msg = f"grids: expected shape (_, {c}, {n}, {n}), got {grids.shape}"
             raise ModelError(msg)
+        if len(grids) == 1 and self.runtime == "openvino":
+            return np.array(self._one(grids)[:, 0], dtype=np.float32)
         out = np.empty((len(grids), self.spec.size, self.spec.size), dtype=np.float32)
         with torch.inference_mode():
             for i in range(0, len(grids), batch_size):
@@ -192,9 +238,13 @@ class CostModel:
 
 
 def load_model(
-    path: str | Path | None = None, threads: int | None = None, closing: int = CLOSING
+    path: str | Path | None = None,
+    threads: int | None = None,
+    closing: int = CLOSING,
+    runtime: str = "auto",
 ) -> CostModel:
-    """Load weights written by ``save_weights`` (default: the shipped ``sunet`` weights).
+    """Load weights written by ``save_weights`` (default: the shipped ``sunet`` weights);
+    ``threads``, ``closing``, ``runtime``: see ``CostModel``.
 
     Raises:
         ModelError: missing or unreadable file, unknown architecture, mismatched tensors.
@@ -215,4 +265,4 @@ def load_model(
     except RuntimeError as err:
         msg = f"{path}: weights do not fit architecture {arch!r}: {err}"
         raise ModelError(msg) from err
-    return CostModel(net, arch, meta, threads=threads, closing=closing)
+    return CostModel(net, arch, meta, threads=threads, closing=closing, runtime=runtime)

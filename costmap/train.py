@@ -43,10 +43,31 @@ from costmap.scenes import (
     training_scene,
 )
 
-__all__ = ["PRECISIONS", "TrainConfig", "loss_weight", "make_batch", "mouth_mask", "train"]
+__all__ = [
+    "PRECISIONS",
+    "TrainConfig",
+    "loss_weight",
+    "make_batch",
+    "mouth_mask",
+    "native_precision",
+    "train",
+]
 
 #: Training precisions (``TrainConfig.precision``).
 PRECISIONS = ("bf16", "fp32")
+
+
+def native_precision(device: str | None = None) -> str:
+    """``bf16`` where bfloat16 runs on bf16 units (a CUDA GPU, or a CPU with AMX or AVX-512
+    BF16: ``hw.CpuInfo.native_bf16``), ``fp32`` elsewhere: without them torch emulates
+    bfloat16 in float32, slower than float32 itself."""
+    from hw import cpu_info
+
+    if device is not None and device.startswith("cuda"):
+        return "bf16"
+    if device is None and torch.cuda.is_available():
+        return "bf16"
+    return "bf16" if cpu_info().native_bf16 else "fp32"
 
 
 @dataclass(frozen=True)

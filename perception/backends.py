@@ -15,7 +15,8 @@ import os
 import shutil
 import sys
 import warnings
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
@@ -33,11 +34,18 @@ from perception.weights import default_weights, sha256_of
 
 __all__ = [
     "BACKENDS",
+    "PRECISIONS",
     "AlternatingDetector",
+    "Calibration",
     "ExportedDetector",
     "cache_dir",
+    "ensure_int8",
+    "int8_folder",
+    "int8_status",
     "letterbox_params",
     "make_backend",
+    "openvino_config",
+    "resolve_precision",
 ]
 
 BACKENDS = ("pytorch", "openvino", "onnx")
@@ -106,7 +114,16 @@ class ExportedDetector:
         iou: float = 0.7,
         progress: bool = True,
         device: str = "cpu",
+        precision: str = "fp32",
+        threads: int | None = None,
+        model_file: Path | None = None,
     ) -> None:
+        if precision not in ("fp32", "int8"):
+            msg = f"precision must be fp32 or int8 here (auto is make_backend's), not {precision!r}"
+            raise ValueError(msg)
+        if precision == "int8" and backend != "openvino":
+            msg = f"the INT8 detector runs on OpenVINO only, not {backend}"
+            raise ValueError(msg)
         if backend not in _NEEDS:
             msg = f"unknown exported backend {backend!r}; choose from {sorted(_NEEDS)}"
             raise ValueError(msg)
@@ -129,7 +146,20 @@ class ExportedDetector:
             msg = f"detector weights {src} do not exist"
             raise WeightsError(msg)
         self.backend, self.imgsz, self.conf, self.iou = backend, imgsz, conf, iou
-        self.path = self._export(src, progress)
+        self.weights, self.precision, self.threads = src, precision, threads
+        if model_file is not None:
+            self.path = self.model_file = Path(model_file)
+        elif precision == "int8":
+            self.path = self.model_file = int8_folder(src) / f"{src.stem}.xml"
+            if not self.model_file.is_file():
+                msg = (
+                    f"no INT8 detector in {self.model_file.parent}: make it with "
+                    "`socialnav quantize` (or use precision fp32)"
+                )
+                raise WeightsError(msg)
+        else:
+            self.path = self._export(src, progress)
+            self.model_file = next(self.path.glob("*.xml")) if backend == "openvino" else self.path
         self._runs: dict[tuple[int, int], Callable[[np.ndarray], np.ndarray]] = {}
         if backend == "onnx":
             self._session = _onnx_session(self.path, self.device)
@@ -139,6 +169,12 @@ class ExportedDetector:
         target = folder / f"{src.stem}{_SUFFIX[self.backend]}"
         if target.exists():
             return target
+        with _cache_lock(folder):  # another process may be exporting it
+            if not target.exists():
+                self._export_into(src, folder, progress)
+        return target
+
+    def _export_into(self, src: Path, folder: Path, progress: bool) -> None:
         if progress:
             print(f"exporting {src.name} to {self.backend} (once) into {folder} …", file=sys.stderr)
         tmp = folder.with_name(folder.name + ".partial")
@@ -157,7 +193,6 @@ class ExportedDetector:
         (tmp / src.name).unlink()
         shutil.rmtree(folder, ignore_errors=True)
         tmp.rename(folder)
-        return target
 
     def _runner(self, shape: tuple[int, int]) -> Callable[[np.ndarray], np.ndarray]:
         """The network for inputs of ``shape`` (h, w): OpenVINO compiled for it, or ONNX."""
@@ -171,19 +206,22 @@ class ExportedDetector:
             import openvino as ov
 
             core = ov.Core()
-            model = core.read_model(next(self.path.glob("*.xml")))
+            model = core.read_model(self.model_file)
             model.reshape([1, 3, *shape])
-            compiled = core.compile_model(model, "CPU", {"PERFORMANCE_HINT": "LATENCY"})
+            compiled = core.compile_model(model, "CPU", openvino_config(self.threads))
             request, out = compiled.create_infer_request(), compiled.outputs[0]
             run = lambda x: request.infer({0: x})[out]  # noqa: E731
         self._runs[shape] = run
         return run
 
-    def _letterbox(self, rgb: np.ndarray) -> tuple[np.ndarray, float, tuple[int, int]]:
-        """The image scaled and padded with grey (as ultralytics does); scale and (left, top)."""
+    def letterbox(
+        self, rgb: np.ndarray, imgsz: int | None = None
+    ) -> tuple[np.ndarray, float, tuple[int, int]]:
+        """The network input: the image scaled to ``imgsz`` (default: this detector's) and
+        padded with grey as ultralytics does; the scale and the padding (left, top)."""
         import cv2
 
-        r, (nh, nw), (top, left), (H, W) = letterbox_params(rgb.shape[:2], self.imgsz)
+        r, (nh, nw), (top, left), (H, W) = letterbox_params(rgb.shape[:2], imgsz or self.imgsz)
         img = rgb if (nh, nw) == rgb.shape[:2] else cv2.resize(rgb, (nw, nh))
         canvas = np.full((H, W, 3), 114, np.uint8)
         canvas[top : top + nh, left : left + nw] = img
@@ -194,7 +232,7 @@ class ExportedDetector:
         """Letterbox, run the exported network, keep persons, non-maximum suppression."""
         import cv2
 
-        x, r, (left, top) = self._letterbox(np.asarray(rgb))
+        x, r, (left, top) = self.letterbox(np.asarray(rgb))
         pred = self._runner(x.shape[2:])(x)[0]  # (4 + 80, anchors): cx, cy, w, h, class scores
         scores = pred[4 + PERSON]
         keep = scores >= self.conf
@@ -215,6 +253,48 @@ class ExportedDetector:
         h, w = np.asarray(rgb).shape[:2]
         boxes = np.clip(boxes, 0, [w, h, w, h])
         return Detections(boxes, scores[kept])
+
+
+def openvino_config(threads: int | None) -> dict[str, Any]:
+    """OpenVINO's CPU settings: latency first, ``threads`` inference threads (None: OpenVINO's
+    choice, every core), and float32 arithmetic wherever the model is not INT8. OpenVINO's
+    default on a CPU with bf16 units (AMX, AVX-512 BF16) is bfloat16, which moves boxes enough
+    that a real HSR frame's person lost their floor position; FP32 means float32 here on every
+    CPU, so every class computes the same boxes."""
+    config: dict[str, Any] = {"PERFORMANCE_HINT": "LATENCY", "INFERENCE_PRECISION_HINT": "f32"}
+    if threads is not None:
+        config["INFERENCE_NUM_THREADS"] = threads
+    return config
+
+
+def int8_folder(weights: Path) -> Path:
+    """Where the INT8 OpenVINO model of ``weights`` is cached (``socialnav quantize``)."""
+    return cache_dir() / f"{weights.stem}-{sha256_of(weights)[:16]}-openvino-int8"
+
+
+def int8_status(weights: Path | None = None) -> tuple[bool, str]:
+    """Whether the cached INT8 model of ``weights`` (default: yolov8n) passed its gate, and why
+    not (no model yet, the gate failed, the CPU runs no INT8)."""
+    import json
+
+    src = Path(weights) if weights is not None else default_weights()
+    record = int8_folder(src) / "calibration.json"
+    if not record.is_file():
+        return False, "no INT8 model yet"
+    try:
+        gate = json.loads(record.read_text())["gate"]
+    except (OSError, ValueError, KeyError) as err:
+        return False, f"{record} unreadable ({err})"
+    if not gate.get("passed"):
+        return False, f"the INT8 model failed its gate against FP32 ({record})"
+    return True, "gate passed"
+
+
+def cpu_runs_int8() -> bool:
+    """Whether OpenVINO lists INT8 among the CPU's optimisation capabilities."""
+    import openvino as ov
+
+    return "INT8" in ov.Core().get_property("CPU", "OPTIMIZATION_CAPABILITIES")
 
 
 def _onnx_session(path: Path, device: str) -> Any:
@@ -253,6 +333,7 @@ class AlternatingDetector:
             msg = f"the full image size must come every N ≥ 1 frames, not {every}"
             raise ValueError(msg)
         self.full, self.fast, self.every, self.fast_reach = full, fast, every, fast_reach
+        self.precision = getattr(full, "precision", "fp32")
         self._count = 0
 
     def detect(self, rgb: np.ndarray) -> Detections:
@@ -261,6 +342,105 @@ class AlternatingDetector:
             return self.full.detect(rgb)
         det = self.fast.detect(rgb)
         return Detections(det.boxes, det.scores, min(det.reach, self.fast_reach))
+
+
+#: Detector precisions: ``auto`` takes INT8 where OpenVINO runs INT8 on this CPU and the INT8
+#: model passed its gate against FP32 (``perception.quantize``), FP32 otherwise.
+PRECISIONS = ("auto", "fp32", "int8")
+
+#: Calibration images for INT8: () → (calibration images, held-out images, what they are).
+Calibration = Callable[[], tuple[list[np.ndarray], list[np.ndarray], str]]
+
+
+def ensure_int8(
+    calibration: Calibration, weights: str | Path | None = None, *, progress: bool = True
+) -> Path:
+    """The INT8 OpenVINO model of ``weights`` (default: yolov8n), quantized from
+    ``calibration``'s images on first use (about a minute) and cached; its folder."""
+
+    src = Path(weights) if weights is not None else default_weights()
+    folder = int8_folder(src)
+    if (folder / "calibration.json").is_file():
+        return folder
+    with _cache_lock(folder):  # replay --jobs workers start together: one quantizes
+        if (folder / "calibration.json").is_file():
+            return folder
+        _quantize_into(folder, src, calibration, progress)
+    return folder
+
+
+@contextmanager
+def _cache_lock(folder: Path) -> Iterator[None]:
+    """An exclusive lock on ``folder``'s entry in the cache, across processes."""
+    import fcntl
+
+    folder.parent.mkdir(parents=True, exist_ok=True)
+    with open(folder.with_name(folder.name + ".lock"), "w") as f:
+        fcntl.flock(f, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(f, fcntl.LOCK_UN)
+
+
+def _quantize_into(folder: Path, src: Path, calibration: Calibration, progress: bool) -> None:
+    from perception.quantize import quantize
+
+    images, held_out, source = calibration()
+    if progress:
+        print(
+            f"quantizing {src.name} to INT8 (once) on {len(images)} images of {source} into "
+            f"{folder} …",
+            file=sys.stderr,
+        )
+    fp32 = ExportedDetector("openvino", src, progress=progress)
+    gates = quantize(fp32, folder, images, held_out, source=source)
+    if progress:
+        print(
+            "INT8 against FP32 on "
+            f"{len(held_out)} held-out images: "
+            + ", ".join(
+                f"{size}: {g.found}/{g.boxes} boxes, median IoU {g.median_iou:.3f}"
+                for size, g in gates.items()
+            ),
+            file=sys.stderr,
+        )
+
+
+def resolve_precision(
+    precision: str,
+    backend: str,
+    weights: str | Path | None = None,
+    calibration: Calibration | None = None,
+    *,
+    progress: bool = True,
+) -> tuple[str, str]:
+    """The precision a detector runs in, and why: ``fp32`` or ``int8`` (see ``PRECISIONS``).
+
+    Raises:
+        ValueError: an unknown precision, or ``int8`` for a backend other than OpenVINO.
+        WeightsError: ``int8`` without a cached INT8 model and no ``calibration`` to make one.
+    """
+    if precision not in PRECISIONS:
+        msg = f"precision must be one of {', '.join(PRECISIONS)}, not {precision!r}"
+        raise ValueError(msg)
+    if precision == "fp32":
+        return "fp32", "asked for"
+    if backend != "openvino":
+        if precision == "int8":
+            msg = f"the INT8 detector runs on OpenVINO only, not {backend}"
+            raise ValueError(msg)
+        return "fp32", f"the {backend} backend runs FP32"
+    if precision == "int8":
+        if calibration is not None:
+            ensure_int8(calibration, weights, progress=progress)
+        return "int8", "asked for"
+    if not cpu_runs_int8():
+        return "fp32", "OpenVINO runs no INT8 on this CPU"
+    if calibration is not None:
+        ensure_int8(calibration, weights, progress=progress)
+    ok, why = int8_status(None if weights is None else Path(weights))
+    return ("int8", "this CPU runs INT8; " + why) if ok else ("fp32", why)
 
 
 def make_backend(
@@ -272,6 +452,9 @@ def make_backend(
     fast_imgsz: int | None = None,
     full_every: int = 1,
     device: str = "cpu",
+    precision: str = "fp32",
+    threads: int | None = None,
+    calibration: Calibration | None = None,
 ) -> Detector:
     """A detector: ``pytorch``, ``openvino``, ``onnx``, or ``auto`` (the fastest installed for
     ``device``); with ``fast_imgsz`` and ``full_every`` > 1, an ``AlternatingDetector`` that runs
@@ -281,24 +464,45 @@ def make_backend(
         device: ``cpu``, ``cuda``, ``cuda:N`` or ``auto`` (a CUDA GPU when torch sees one). On
             a GPU ``auto`` picks the pytorch backend (OpenVINO runs on the CPU only; on the CPU
             the exported networks are faster).
+        precision: ``fp32``, ``int8`` (OpenVINO only) or ``auto`` (``resolve_precision``); the
+            detector's ``precision`` attribute says which it runs.
+        threads: OpenVINO's inference threads (None: every core).
+        calibration: images to quantize on when the INT8 model is not cached yet.
 
     Raises:
-        ValueError: an unknown backend or device name.
+        ValueError: an unknown backend, device or precision name.
         WeightsError, DeviceError: see ``UltralyticsDetector`` and ``ExportedDetector``.
     """
     device = resolve_device(device)
-    if fast_imgsz is not None and full_every > 1:
-        return AlternatingDetector(
-            make_backend(backend, weights, imgsz=imgsz, conf=conf, device=device),
-            make_backend(backend, weights, imgsz=fast_imgsz, conf=conf, device=device),
-            full_every,
-        )
     if backend == "auto":
         preference = PREFERENCE if device == "cpu" else ("pytorch",)
         backend = next(b for b in preference if b == "pytorch" or available(b))
-    if backend == "pytorch":
-        return UltralyticsDetector(weights, conf=conf, imgsz=imgsz, device=device)
     if backend not in BACKENDS:
         msg = f"unknown detector backend {backend!r}; choose from auto, {', '.join(BACKENDS)}"
         raise ValueError(msg)
-    return ExportedDetector(backend, weights, imgsz=imgsz, conf=conf, device=device)
+    chosen, _ = resolve_precision(precision, backend, weights, calibration)
+    if fast_imgsz is not None and full_every > 1:
+
+        def one(size: int) -> Detector:
+            return make_backend(
+                backend,
+                weights,
+                imgsz=size,
+                conf=conf,
+                device=device,
+                precision=chosen,
+                threads=threads,
+            )
+
+        return AlternatingDetector(one(imgsz), one(fast_imgsz), full_every)
+    if backend == "pytorch":
+        return UltralyticsDetector(weights, conf=conf, imgsz=imgsz, device=device)
+    return ExportedDetector(
+        backend,
+        weights,
+        imgsz=imgsz,
+        conf=conf,
+        device=device,
+        precision=chosen,
+        threads=threads,
+    )

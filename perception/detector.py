@@ -153,7 +153,7 @@ class UltralyticsDetector:
             raise WeightsError(msg)
         from ultralytics import YOLO
 
-        self.weights = path
+        self.weights, self.precision = path, "fp32"
         self.conf, self.imgsz, self.iou = conf, imgsz, iou
         self._model = YOLO(str(path), task="detect")
 

@@ -74,6 +74,9 @@ def main() -> None:
     ap.add_argument("--frames", type=int, default=150)
     ap.add_argument("--storage", choices=["mcap", "sqlite3", "ros1"], default="mcap")
     args = ap.parse_args()
+    from hw import cpu_info
+
+    print(f"cpu: {cpu_info().describe()}")  # figures differ by CPU class
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp) / ("bench.bag" if args.storage == "ros1" else "bench")
         write(path, args.storage, args.frames)

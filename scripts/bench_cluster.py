@@ -34,6 +34,9 @@ def main() -> None:
     ap.add_argument("--recordings", type=int, default=4)
     ap.add_argument("--seconds", type=float, default=12.0, help="length of each recording")
     args = ap.parse_args()
+    from hw import cpu_info
+
+    print(f"cpu: {cpu_info().describe()}")  # figures differ by CPU class
 
     from bags.sample import write_sample
     from socialnav.sample import person_sprites

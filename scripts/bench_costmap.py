@@ -31,12 +31,22 @@ def _median_ms(fn, n: int, warmup: int = 20) -> float:
     return float(np.median(times) * 1e3)
 
 
-def _bench_model(name: str, model: CostModel, grids: np.ndarray) -> None:
+def _bench_model(name: str, model: CostModel, grids: np.ndarray, scenes: list) -> None:
     one = grids[:1]
     lat = _median_ms(lambda: model.predict_grids(one), 200)
+    i = iter(range(10**9))
+
+    def scene() -> np.ndarray:
+        s = scenes[next(i) % len(scenes)]
+        return model.predict(s.people, s.goal)
+
+    with_grid = _median_ms(scene, 200)
     batch = grids[:32]
     per_batch = _median_ms(lambda: model.predict_grids(batch, batch_size=32), 20, warmup=3)
-    print(f"{name:28s} batch 1: {lat:6.2f} ms/map   batch 32: {32e3 / per_batch:7.0f} maps/s")
+    print(
+        f"{name:28s} batch 1 ({model.runtime}): {lat:6.2f} ms/map, {with_grid:6.2f} with "
+        f"rasterisation   batch 32 (torch): {32e3 / per_batch:7.0f} maps/s"
+    )
 
 
 def main() -> None:
@@ -45,14 +55,27 @@ def main() -> None:
     ap.add_argument("--paper-model", help="trained paper-architecture weights (else untrained)")
     ap.add_argument("--threads", type=int, default=2)
     args = ap.parse_args()
+    from hw import cpu_info
+
+    print(f"cpu: {cpu_info().describe()}")  # figures differ by CPU class
     torch.set_num_threads(args.threads)
     print(f"torch {torch.__version__}, {torch.get_num_threads()} threads")
 
     scenes = load_test_set("mixed", n=64)
     grids = np.stack([rasterize(s.people, s.goal) for s in scenes])
-    _bench_model("ours (sunet, traced)", load_model(args.model), grids)
+    r = iter(range(10**9))
+
+    def one_grid() -> np.ndarray:
+        s = scenes[next(r) % len(scenes)]
+        return rasterize(s.people, s.goal)
+
+    ms = _median_ms(one_grid, 300)
+    people = np.mean([len(s.people) for s in scenes])
+    print(f"{'rasterisation':28s} {ms:6.2f} ms/scene ({people:.1f} people on average)")
+    _bench_model("ours (sunet)", load_model(args.model), grids, scenes)
+    _bench_model("ours (sunet), torch only", load_model(args.model, runtime="torch"), grids, scenes)
     paper = load_model(args.paper_model) if args.paper_model else CostModel(build("paper"), "paper")
-    _bench_model("paper architecture (traced)", paper, grids)
+    _bench_model("paper architecture", paper, grids, scenes)
 
     cost = np.zeros((120, 120), dtype=np.float32)
     i = iter(range(10**9))

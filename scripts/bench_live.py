@@ -72,6 +72,9 @@ def main() -> None:
     ap.add_argument("--params", help="the node's parameters file (default: its defaults)")
     ap.add_argument("--json", type=Path, help="also write the player's record here (ros2_play.py)")
     args = ap.parse_args()
+    from hw import cpu_info
+
+    print(f"cpu: {cpu_info().describe()}")  # figures differ by CPU class
     with tempfile.TemporaryDirectory() as tmp_name:
         tmp = Path(tmp_name)
         bag = _sample(args.ros1, args.rate, tmp)

@@ -129,6 +129,9 @@ def main() -> None:
         help="also the replay's detector: the first --imgsz every N frames, the second between",
     )
     args = p.parse_args()
+    from hw import cpu_info
+
+    print(f"cpu: {cpu_info().describe()}")  # figures differ by CPU class
     bag = args.bag or sample_recording()
     world = SampleWorld(person_sprites())
     detectors = {}

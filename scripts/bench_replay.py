@@ -25,12 +25,11 @@ import numpy as np
 
 from bags.sample import SampleWorld, read_ground_truth
 from costmap.evaluate import check_path, plan_scene
-from costmap.model import load_model
 from costmap.scenes import Scene
-from socialnav.config import FULL_EVERY
+from socialnav.config import FULL_EVERY, Config
 from socialnav.demo import sample_recording
 from socialnav.pipeline import FrameResult, replay_recording
-from socialnav.replay import make_detector
+from socialnav.runtime import load_runtime
 from socialnav.sample import person_sprites
 
 MATCH = 0.6
@@ -96,16 +95,31 @@ def main() -> None:
         "--full-every", type=int, default=None, help="full size every N frames (default: replay's)"
     )
     p.add_argument("--skip-memory", action="store_true", help="leave out the memory check")
+    p.add_argument("--precision", default="auto", help="detector precision: auto, fp32, int8")
+    p.add_argument("--threads", type=int, help="the detector's threads (default: the policy's)")
+    p.add_argument("--skip-rerun", action="store_true", help="leave out the run with rerun on")
     args = p.parse_args()
+    from hw import cpu_info
+
+    print(f"cpu: {cpu_info().describe()}")  # figures differ by CPU class
     bag = args.bag or sample_recording()
     world = SampleWorld(person_sprites())
-    model = load_model()
     every = FULL_EVERY if args.full_every is None else args.full_every
-    detector = make_detector(imgsz=args.imgsz, fast_imgsz=args.fast_imgsz, full_every=every)
+    cfg = Config(
+        imgsz=args.imgsz,
+        fast_imgsz=args.fast_imgsz,
+        full_every=every,
+        precision=args.precision,
+        threads=args.threads,
+    )
+    rt = load_runtime(cfg)
+    detector, model = rt.detector, rt.model
     between = f", {args.fast_imgsz} between, full size every {every} frames" if every > 1 else ""
-    print(f"detector: imgsz {args.imgsz}{between}")
+    print(f"detector: {detector.precision}, imgsz {args.imgsz}{between}; {rt.threads.describe()}")
     results: list[FrameResult] = []
     with tempfile.TemporaryDirectory() as tmp:
+        # compiled for each image size on its first frame: not counted
+        replay_recording([bag], Path(tmp) / "warm", detector, model, progress=False, max_frames=8)
         s = replay_recording(
             [bag], Path(tmp) / "r0", detector, model, progress=False, sink=results.append
         )
@@ -114,16 +128,35 @@ def main() -> None:
             + ", ".join(
                 f"{k} {1000 * v / s['frames']['processed']:.1f}" for k, v in s["seconds"].items()
             )
+            + " (stages overlap in four threads: they add up to more than the wall time)"
         )
         for k, v in queue_joining(bag, results, world).items():
             print(f"{k}: {v}")
         del results
+        if not args.skip_rerun:
+            from socialnav.viz import RerunSink
+
+            rerun = RerunSink(Path(tmp) / "sample.rrd", bag.name)
+            try:
+                with_rerun = replay_recording(
+                    [bag], Path(tmp) / "rr", detector, model, progress=False, sink=rerun
+                )
+            finally:
+                rerun.close()
+            print(
+                f"with the rerun recording on: {with_rerun['fps']} frames/s, "
+                f"{with_rerun['fps'] / s['fps']:.2f}× of without (write "
+                f"{1000 * with_rerun['seconds']['write'] / with_rerun['frames']['processed']:.1f}"
+                " ms a frame, in its own thread)"
+            )
         n = args.baseline_frames
         fast = replay_recording(
             [bag], Path(tmp) / "fast", detector, model, progress=False, max_frames=n
         )
+        baseline = Baseline()
+        replay_recording([bag], Path(tmp) / "bw", baseline, model, progress=False, max_frames=4)
         base = replay_recording(
-            [bag], Path(tmp) / "base", Baseline(), model, progress=False, max_frames=n
+            [bag], Path(tmp) / "base", baseline, model, progress=False, max_frames=n
         )
         print(
             f"first {n} frames: ours {fast['fps']} frames/s, baseline (ultralytics PyTorch "

@@ -207,6 +207,9 @@ def main() -> None:
     p.add_argument("--bag", type=Path, help="sample recording (default: the demo's cached one)")
     p.add_argument("--replay", type=Path, help="an existing replay output of that recording")
     args = p.parse_args()
+    from hw import cpu_info
+
+    print(f"cpu: {cpu_info().describe()}")  # figures differ by CPU class
     from socialnav.demo import sample_recording
     from socialnav.sample import person_sprites
 
@@ -220,7 +223,7 @@ def main() -> None:
         if out is None:
             from costmap.model import load_model
             from socialnav.pipeline import replay_recording
-            from socialnav.replay import make_detector
+            from socialnav.runtime import make_detector
 
             out = Path(tmp) / "replay"
             replay_recording([bag], out, make_detector(), load_model(), progress=False)

@@ -70,6 +70,9 @@ def main() -> None:
     ap.add_argument("--views", type=int, default=4)
     ap.add_argument("--batch-size", type=int, default=64)
     a = ap.parse_args()
+    from hw import cpu_info
+
+    print(f"cpu: {cpu_info().describe()}")  # figures differ by CPU class
     print(f"torch {torch.__version__}; batch {a.batch_size}, mixture {a.mixture}, {a.views} views")
     for threads in (1, 2):
         for precision in ("fp32", "bf16"):

@@ -50,6 +50,9 @@ def main() -> None:
     p.add_argument("--backend", default="auto")
     p.add_argument("--conf", type=float, default=0.25)
     args = p.parse_args()
+    from hw import cpu_info
+
+    print(f"cpu: {cpu_info().describe()}")  # figures differ by CPU class
     if not REAL.is_dir():
         raise SystemExit(f"no real recordings at {REAL}")
     from calib.calibfile import read_calibration

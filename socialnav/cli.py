@@ -11,6 +11,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from perception.backends import PRECISIONS
 from socialnav.config import FULL_EVERY
 
 __all__ = ["main"]
@@ -96,7 +97,7 @@ def _cmd_train(args: argparse.Namespace) -> int:
     import torch
 
     from costmap.evaluate import quick_success
-    from costmap.train import TrainConfig, train
+    from costmap.train import TrainConfig, native_precision, train
 
     if args.minutes is not None and not args.minutes > 0:
         raise UserError(f"--minutes must be positive, got {args.minutes}")
@@ -114,7 +115,7 @@ def _cmd_train(args: argparse.Namespace) -> int:
         mouth_weight=args.mouth_weight,
         minutes=args.minutes,
         mixture=args.mixture,
-        precision=args.precision,
+        precision=args.precision if args.precision != "auto" else native_precision(args.device),
     )
     out = Path(args.out)
     if out.exists() and not (args.force or args.resume):
@@ -257,6 +258,38 @@ def _cmd_sample_bag(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_quantize(args: argparse.Namespace) -> int:
+    import json
+    import shutil
+
+    from perception.backends import ensure_int8, int8_folder
+    from perception.errors import PerceptionError
+    from perception.weights import default_weights
+    from socialnav.sample import calibration_images
+
+    try:
+        folder = int8_folder(default_weights())
+        if args.force:
+            shutil.rmtree(folder, ignore_errors=True)
+        elif (folder / "calibration.json").is_file():
+            print(f"{folder} exists (pass --force to quantize again)")
+        ensure_int8(calibration_images, progress=True)
+    except (PerceptionError, FileNotFoundError) as err:
+        raise UserError(str(err)) from err
+    record = json.loads((folder / "calibration.json").read_text())
+    gate = record["gate"]
+    print(f"INT8 detector: {folder}")
+    print(f"calibrated on {record['calibration_images']} images of {record['source']}")
+    for size in record["sizes"]:
+        g = gate[str(size)]
+        print(
+            f"  {size}: {g['found']}/{g['boxes']} FP32 boxes found (recall {g['recall']:.3f}), "
+            f"median IoU {g['median_iou']:.3f}, {g['extra']} extra"
+        )
+    print(f"gate ({gate['rule']}): {'passed' if gate['passed'] else 'FAILED'}")
+    return 0 if gate["passed"] else 1
+
+
 def _cmd_live(args: argparse.Namespace) -> int:
     from socialnav.live import LiveError, run_live
 
@@ -325,6 +358,19 @@ def _pipeline_options(p: argparse.ArgumentParser, live: bool = False) -> None:
         " 1: always)",
     )
     p.add_argument("--conf", type=float, help="detector confidence (default: 0.25)")
+    p.add_argument(
+        "--precision",
+        choices=PRECISIONS,
+        help="detector precision: auto (INT8 where this CPU runs it and the INT8 model passed "
+        "its gate against FP32; the default), fp32, int8",
+    )
+    p.add_argument(
+        "--threads",
+        type=int,
+        metavar="N",
+        help="the detector's threads (default: half the CPUs, at least 1: the rest of the "
+        "pipeline runs beside it)",
+    )
     _device_option(p)
     p.add_argument("--model", help="social cost model weights (default: the shipped model)")
     p.add_argument(
@@ -356,13 +402,6 @@ def _pipeline_options(p: argparse.ArgumentParser, live: bool = False) -> None:
             type=float,
             metavar="MS",
             help="longest wait for an image's depth, scan and TF [ms] (default: 500)",
-        )
-        p.add_argument(
-            "--threads",
-            type=int,
-            metavar="N",
-            help="torch threads of the detector and network (default: the CPUs less one, at "
-            "least 1: a core left to the middleware)",
         )
 
 
@@ -475,6 +514,14 @@ def _parser() -> argparse.ArgumentParser:
     _pipeline_options(v, live=True)
     v.set_defaults(func=_cmd_live)
 
+    q = sub.add_parser(
+        "quantize",
+        help="make the INT8 detector (NNCF, on the sample world's frames) and check it against "
+        "FP32; replay and live make it on first use",
+    )
+    q.add_argument("--force", action="store_true", help="quantize again, replacing the cache")
+    q.set_defaults(func=_cmd_quantize)
+
     b = sub.add_parser("sample-bag", help="write the synthetic TIAGo sample recording")
     b.add_argument("out", help="ROS 2 bag folder to create (with --ros1: a .bag file)")
     b.add_argument("--ros1", action="store_true", help="a ROS 1 .bag with the tiago-ros1 topics")
@@ -525,10 +572,11 @@ def _parser() -> argparse.ArgumentParser:
     )
     t.add_argument(
         "--precision",
-        choices=["bf16", "fp32"],
-        default="bf16",
+        choices=["auto", "bf16", "fp32"],
+        default="auto",
         help="bf16: the forward pass under bfloat16 autocast (2.2x faster steps on a CPU with "
-        "AMX); fp32: all in float32 (the weights trained before it existed; default: bf16)",
+        "AMX); fp32: all in float32; auto (the default): bf16 on a GPU or a CPU with bf16 "
+        "units (AMX, AVX-512 BF16), fp32 elsewhere, where bf16 is emulated and slower",
     )
     t.add_argument(
         "--minutes",

@@ -47,13 +47,10 @@ class _Actor:
     """The body of a Ray actor: a ReplayWorker, and the two ways of handing outputs back."""
 
     def __init__(self, cfg: Config, threads: int) -> None:
-        import torch
-
         from perception.detector import offline_ultralytics
 
         offline_ultralytics()  # a worker process of its own: the CLI's settings did not reach it
-        torch.set_num_threads(threads)
-        self.worker = ReplayWorker(cfg)
+        self.worker = ReplayWorker(cfg, cpus=threads)  # the CPUs Ray gave it
 
     def sees(self, marker: str) -> bool:
         return Path(marker).is_file()

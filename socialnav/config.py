@@ -26,8 +26,10 @@ Params file keys (all optional)::
     pair_tolerance_ms: 16.7          # largest colour-depth stamp difference
     scan_tolerance_ms: 100           # largest image-scan stamp difference
     max_wait_ms: 500                 # live: longest wait for depth, scan and TF of an image
-    threads: 1                       # live: torch threads of detector and network (default:
-                                     # the CPUs less one, at least 1: a core for the middleware)
+    precision: auto                  # the detector's: auto (INT8 where the CPU runs it and the
+                                     # INT8 model passed its gate), fp32, int8
+    threads: 1                       # the detector's threads (default: half the CPUs, at least
+                                     # 1; socialnav.runtime)
     costmap_topic: /social_costmap
     people_topic: /social_costmap/people
     rerun: live.rrd                  # a rerun recording (replay: or a folder), or a viewer's
@@ -41,7 +43,6 @@ sensor_msgs/CompressedImage.
 from __future__ import annotations
 
 import math
-import os
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
@@ -49,6 +50,7 @@ from typing import Any
 
 from bags.frames import SyncConfig
 from bags.reader import PROFILES, TopicMap
+from perception.backends import PRECISIONS
 from perception.detector import DEVICES, is_device
 from perception.localize import LocalizeConfig
 from tracking.tracker import TrackerConfig
@@ -83,6 +85,7 @@ class Config:
     every: int = 1
     detector: str = "auto"
     device: str = "cpu"
+    precision: str = "auto"
     imgsz: int = 640
     fast_imgsz: int = 320
     full_every: int = FULL_EVERY
@@ -113,14 +116,6 @@ class Config:
             self.profile if self.profile != "auto" else ("tiago-ros1" if ros1 else "tiago-ros2")
         )
         return replace(PROFILES[profile], **self.topics)
-
-    @property
-    def live_threads(self) -> int:
-        """Torch threads of a live node: ``threads``, else the CPUs less one (at least 1). On
-        all of them the middleware's threads wait for a core: on two cores the ROS 2 node's
-        latency was 6 ms higher at the median, 22 ms at the 95th percentile
-        (scripts/bench_live.py --ros2 --minutes 5, README "Latency")."""
-        return self.threads or max(1, (os.cpu_count() or 1) - 1)
 
     @property
     def rerun_viewer(self) -> bool:
@@ -264,6 +259,7 @@ _CHECKS: dict[str, Callable[[Any, Callable[[str], ConfigError]], Any]] = {
     "every": _count,
     "detector": _choice(_DETECTORS),
     "device": _device,
+    "precision": _choice(PRECISIONS),
     "imgsz": _size,
     "fast_imgsz": _size,
     "full_every": _count,

@@ -15,7 +15,6 @@ from pathlib import Path
 import numpy as np
 
 from costmap.evaluate import check_path, plan_scene
-from costmap.model import load_model
 from costmap.scenes import Scene
 from socialnav.figures import draw_scene
 
@@ -132,12 +131,15 @@ def run_demo(out_dir: Path, *, device: str = "cpu") -> list[Path]:
         out_dir: the output folder.
         device: where the detector runs (``cpu``, ``cuda``, ``cuda:N``, ``auto``).
     """
+    from socialnav.config import Config
     from socialnav.pipeline import FrameResult, replay_recording
-    from socialnav.replay import format_summary, make_detector
+    from socialnav.replay import format_summary
+    from socialnav.runtime import load_runtime
     from socialnav.viz import RerunSink
 
     out_dir.mkdir(parents=True, exist_ok=True)
-    model = load_model()
+    rt = load_runtime(Config(device=device))
+    model = rt.model
     print(f"model: {model.arch} ({model.meta.get('command', 'unknown command')})")
     bag = sample_recording()
     rrd = out_dir / "sample.rrd"
@@ -155,7 +157,7 @@ def run_demo(out_dir: Path, *, device: str = "cpu") -> list[Path]:
 
     try:
         summary = replay_recording(
-            [bag], out_dir / "replay", make_detector(device=device), model, force=True, sink=sink
+            [bag], out_dir / "replay", rt.detector, model, force=True, sink=sink
         )
     finally:
         rerun.close()

@@ -184,6 +184,61 @@ class _Publish:
         self.people(self.f.pose_array(c.stamp_ns, c.frame_id, r.people))
 
 
+class _Schedule:
+    """The detector's full-size frames as often as the CPU affords, live: every ``WINDOW_S``
+    the detector's time per frame is set against the camera's period, and the full size comes
+    half as often when the detector took over ``BUSY`` of the period (it works beside the rest
+    of the pipeline, so it is what falls behind), twice as often again (down to the configured
+    ``full_every``) below ``IDLE``. Replay keeps its fixed schedule: its outputs must not depend
+    on timing."""
+
+    WINDOW_S = 2.0
+    BUSY, IDLE = 0.8, 0.4
+    LONGEST = 16
+
+    def __init__(self, detector: Any, proc: Any, mw: Middleware) -> None:
+        self.detector, self.proc, self.mw = detector, proc, mw
+        self.base = getattr(detector, "every", 1)
+        self.seen = [self.base, self.base]  # the shortest and longest used
+        self.changes = 0
+        self._t0: float | None = None
+        self._mark = (0.0, 0, 0)  # detect seconds, frames processed, first stamp
+
+    def __call__(self, r: Any) -> None:
+        if not hasattr(self.detector, "every"):  # one image size only
+            return
+        now = time.monotonic()
+        detect, n = self.proc.stages.seconds["detect"], self.proc.counts["processed"]
+        stamp = r.frame.rgbd.stamp_ns
+        if self._t0 is None or n <= self._mark[1]:
+            self._t0, self._mark = now, (detect, n, stamp)
+            return
+        if now - self._t0 < self.WINDOW_S:
+            return
+        d0, n0, s0 = self._mark
+        period = (stamp - s0) / 1e9 / (n - n0)  # between processed frames: drops included
+        busy = (detect - d0) / (n - n0) / max(period, 1e-3)
+        every = self.detector.every
+        if busy > self.BUSY and every < self.LONGEST:
+            every *= 2
+        elif busy < self.IDLE and every > self.base:
+            every //= 2
+        if every != self.detector.every:
+            self.changes += 1
+            self.mw.info(
+                f"socialnav: the detector took {100 * busy:.0f} % of the camera's period: the "
+                f"full image size now every {every} frames"
+            )
+            self.detector.every = every
+            self.seen = [min(self.seen[0], every), max(self.seen[1], every)]
+        self._t0, self._mark = now, (detect, n, stamp)
+
+    def summary(self) -> dict[str, Any]:
+        return {
+            "full_every": {"configured": self.base, "range": self.seen, "changes": self.changes}
+        }
+
+
 def _middleware(ros1: bool, cfg: Config, ros_args: list[str], name: str) -> tuple[Any, Config]:
     if ros1:
         from socialnav.ros1 import Ros1
@@ -218,11 +273,10 @@ def run_live(
     """
     from bags.stream import MessageSync
     from costmap.errors import ModelError
-    from costmap.model import load_model
     from perception.errors import PerceptionError
     from socialnav.config import ConfigError
     from socialnav.pipeline import FrameProcessor, ReplayError, calibration_file, run_frames
-    from socialnav.replay import make_detector
+    from socialnav.runtime import load_runtime
 
     if cfg.rerun is not None and not (cfg.rerun.endswith(".rrd") or cfg.rerun_viewer):
         msg = f"rerun: a .rrd file name or a viewer address (rerun+http://…), not {cfg.rerun!r}"
@@ -233,19 +287,13 @@ def run_live(
         stop.set()
 
     def load(cfg: Config) -> tuple[Any, Any, Any]:
-        import torch
-
-        torch.set_num_threads(cfg.live_threads)
         try:
             calibration = calibration_file(cfg)
-            detector = make_detector(
-                cfg.detector, cfg.imgsz, cfg.conf, cfg.fast_imgsz, cfg.full_every, device=cfg.device
-            )
-            model = load_model(cfg.model)
+            rt = load_runtime(cfg)
         except (ReplayError, ModelError, PerceptionError, ValueError, OSError) as err:
             raise LiveError(str(err)) from err
-        _warm_up(detector, model)
-        return calibration, detector, model
+        _warm_up(rt.detector, rt.model)
+        return calibration, rt.detector, rt.model
 
     # ROS 1: everything loaded before the node registers (rospy waits for a master); ROS 2:
     # the node first, its parameters may name the model
@@ -282,6 +330,8 @@ def run_live(
                 rerun = RerunSink(Path(cfg.rerun), node_name, depth_every=every, depth_scale=scale)
             sinks.append(rerun)
         sinks.append(_Status(mw, sync, proc))
+        schedule = _Schedule(detector, proc, mw)
+        sinks.append(schedule)
         # subscribe last, once everything is ready: a frame that waited for a slow start
         # would be dropped for the next one
         topics = cfg.topic_map(ros1)
@@ -295,7 +345,15 @@ def run_live(
             f"{proc.world}" + ("" if calibration is not None else ", camera placed by TF") + ")"
         )
         source = _LiveSource(sync, mw, topics, stop)
-        run_frames(source, proc, sinks, max_frames=max_frames, source_stage="wait")
+        run_frames(
+            source,
+            proc,
+            sinks[:1],  # the publishers, on the critical path
+            background=sinks[1:],  # rerun, the status line
+            max_frames=max_frames,
+            source_stage="wait",
+            halt=stop,
+        )
         time.sleep(0.3)  # let the publishers send the last maps
     finally:
         if rerun is not None:
@@ -305,4 +363,6 @@ def run_live(
             signal.signal(s, h)
     # the frame rate counts from the first frame, not from the wait for the camera
     wall = 0.0 if source.first is None else time.perf_counter() - source.first
-    return proc.summary(sync.skipped, wall)
+    summary = proc.summary(sync.skipped, wall)
+    summary["detector"].update(schedule.summary())
+    return summary

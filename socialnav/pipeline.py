@@ -19,11 +19,13 @@ from __future__ import annotations
 
 import json
 import math
+import queue
 import shutil
 import sys
+import threading
 import time
 from collections import Counter
-from collections.abc import Callable, Iterable, Iterator, Sequence
+from collections.abc import Callable, Generator, Iterable, Iterator, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
@@ -51,6 +53,7 @@ __all__ = [
     "FrameProcessor",
     "FrameResult",
     "FrameSource",
+    "Prepared",
     "ReplayError",
     "Sink",
     "Stages",
@@ -105,6 +108,19 @@ class FrameResult:
     costmap: SocialCostmap | None
     goal_xy: np.ndarray | None
     scan_pose: Transform | None
+
+
+@dataclass(frozen=True)
+class Prepared:
+    """A frame placed by TF, ready for detection: the camera and robot poses at its stamp, the
+    scanner's pose at the scan's, and the goal in the world frame (None without one)."""
+
+    frame: SensorFrame
+    world_from_camera: Transform
+    robot_xy: np.ndarray
+    robot_yaw: float
+    scan_pose: Transform | None
+    goal: np.ndarray | None
 
 
 class _Warnings:
@@ -217,17 +233,40 @@ class FrameProcessor:
         self.counts["tracking restarts"] += 1
 
     def process(self, frame: SensorFrame, tf: TfBuffer) -> FrameResult | None:
-        """Run one frame; None when it is skipped (the reason is counted in ``warn``)."""
-        cfg, stages = self.cfg, self.stages
-        self.counts["read"] += 1
-        stamp = frame.rgbd.stamp_ns
-        with stages("pose"):
-            pose = _camera_pose(tf, frame, self.calibration, cfg, self.world, self.warn)
-        if pose is None:
+        """Run one frame; None when it is skipped (the reason is counted in ``warn``).
+
+        The same as ``finish(prepare(frame, tf), detect(...))``: ``run_frames`` runs the three
+        steps of consecutive frames at once, in threads of their own.
+        """
+        prepared = self.prepare(frame, tf)
+        if prepared is None:
             return None
-        world_from_camera, robot_xy, robot_yaw, scan_pose = pose
-        with stages("detect"):
-            det = self.detector.detect(frame.rgbd.rgb)
+        return self.finish(prepared, self.detect(prepared))
+
+    def prepare(self, frame: SensorFrame, tf: TfBuffer) -> Prepared | None:
+        """What a frame needs of the source's TF buffer: the camera pose and the goal, looked
+        up before the source reads the next frame (so a run reads TF as a sequential one does);
+        None when the frame is skipped (the reason is counted in ``warn``)."""
+        self.counts["read"] += 1
+        with self.stages("pose"):
+            pose = _camera_pose(tf, frame, self.calibration, self.cfg, self.world, self.warn)
+            if pose is None:
+                return None
+            return Prepared(frame, *pose, _goal(tf, frame, self.cfg, self.world))
+
+    def detect(self, prepared: Prepared) -> Detections:
+        """The people in a prepared frame's image (frames must come in order: the detector's
+        schedule of image sizes counts them)."""
+        with self.stages("detect"):
+            return self.detector.detect(prepared.frame.rgbd.rgb)
+
+    def finish(self, prepared: Prepared, det: Detections) -> FrameResult | None:
+        """Localise, track and map a prepared frame with its detections, frames in order; None
+        when it is skipped (the reason is counted in ``warn``)."""
+        cfg, stages = self.cfg, self.stages
+        frame, world_from_camera = prepared.frame, prepared.world_from_camera
+        robot_xy, scan_pose, goal = prepared.robot_xy, prepared.scan_pose, prepared.goal
+        stamp = frame.rgbd.stamp_ns
         with stages("localise"):
             obs, why = localize(
                 stamp,
@@ -257,7 +296,6 @@ class FrameProcessor:
         self.counts["detections"] += len(det)
         self.counts["observations"] += len(obs)
         self.ids.update(t.id for t in tracks if t.state != "tentative")
-        goal = _goal(tf, frame, cfg, self.world)
         self.had_goal = self.had_goal or goal is not None
         if goal is None and not self._told_no_goal and not self.quiet:
             self._told_no_goal = True
@@ -293,7 +331,7 @@ class FrameProcessor:
             frame,
             world_from_camera,
             robot_xy,
-            robot_yaw,
+            prepared.robot_yaw,
             det,
             obs,
             tracks,
@@ -327,10 +365,28 @@ class FrameProcessor:
             "goal": "given"
             if self.cfg.goal
             else ("from the recording" if self.had_goal else "none (no queue can be recognised)"),
+            "detector": _detector_summary(self.detector),
             "seconds": {k: round(self.stages.seconds[k], 4) for k in STAGES},
             "wall_seconds": round(wall, 3),
             "fps": round(counts["processed"] / wall, 2) if wall > 0 else 0.0,
         }
+
+
+def _detector_summary(detector: Any) -> dict[str, Any]:
+    """The detector's kind, precision and schedule of image sizes, for the summary."""
+    out: dict[str, Any] = {
+        "kind": type(detector).__name__,
+        "precision": getattr(detector, "precision", "fp32"),
+    }
+    if hasattr(detector, "every"):  # AlternatingDetector
+        out |= {
+            "imgsz": getattr(detector.full, "imgsz", None),
+            "fast_imgsz": getattr(detector.fast, "imgsz", None),
+            "full_every": detector.every,
+        }
+    elif hasattr(detector, "imgsz"):
+        out["imgsz"] = detector.imgsz
+    return out
 
 
 class FrameSource(Protocol):
@@ -357,34 +413,164 @@ def run_frames(
     proc: FrameProcessor,
     sinks: Sequence[Sink],
     *,
+    background: Sequence[Sink] = (),
     max_frames: int | None = None,
     source_stage: str = "decode",
+    halt: threading.Event | None = None,
 ) -> None:
     """The run loop of replay and the live nodes: each frame of ``source`` through ``proc``,
-    each result to every sink (timed as ``write``), until the source ends or ``max_frames``
-    frames were processed. When the source's clock jumps back, the tracks restart.
+    each result to every sink (timed as ``write``), until the source ends, ``max_frames``
+    frames were processed or ``halt`` is set (it is set on return, so a live source that
+    watches it stops too). When the source's clock jumps back, the tracks restart.
+
+    Four threads work at once, each on its own frame, frames in order through each: the
+    source (decoding) and ``proc.prepare``; ``proc.detect`` (OpenVINO and torch compute without
+    Python's lock); ``proc.finish`` and ``sinks`` (this thread); ``background``, the sinks
+    that may lag (files, rerun: behind a bounded queue, so nothing is dropped and memory stays
+    bounded). Each thread sees its frames in the order of a sequential run and TF is read
+    before the next frame is, so the outputs are those of ``proc.process`` frame after frame.
 
     ``source_stage`` names the stage the source's time counts as (``decode`` for recordings;
     live sources wait for the camera, which is no stage).
     """
-    frames = iter(source.frames())
-    jumps = source.time_jumps
-    while True:
-        with proc.stages(source_stage):
-            frame = next(frames, None)
-        if frame is None:
-            return
-        if source.time_jumps != jumps:
+    halt = halt or threading.Event()
+
+    def prepared() -> Iterator[tuple[Prepared, int]]:
+        frames = iter(source.frames())
+        while True:
+            with proc.stages(source_stage):
+                frame = next(frames, None)
+            if frame is None:
+                return
             jumps = source.time_jumps
-            proc.restart_tracking()
-        r = proc.process(frame, source.tf)
-        if r is None:
-            continue
-        with proc.stages("write"):
-            for sink in sinks:
-                sink(r)
-        if max_frames is not None and proc.counts["processed"] >= max_frames:
-            return
+            p = proc.prepare(frame, source.tf)
+            if p is not None:
+                yield p, jumps
+
+    def detected() -> Iterator[tuple[Prepared, int, Detections]]:
+        for p, jumps in _background(prepared(), halt, "socialnav-source"):
+            yield p, jumps, proc.detect(p)
+
+    writer = _Writer(background, proc.stages, halt) if background else None
+    jumps = source.time_jumps
+    results = _background(detected(), halt, "socialnav-detect")
+    try:
+        for p, j, det in results:
+            if j != jumps:
+                jumps = j
+                proc.restart_tracking()
+            r = proc.finish(p, det)
+            if r is None:
+                continue
+            with proc.stages("write"):
+                for sink in sinks:
+                    sink(r)
+            if writer is not None:
+                writer.put(r)
+            if max_frames is not None and proc.counts["processed"] >= max_frames:
+                return
+    finally:
+        halt.set()
+        results.close()  # joins the threads
+        if writer is not None:
+            writer.close()
+
+
+_DONE = object()
+#: Frames in flight between two threads of ``run_frames`` (one being worked on, one waiting).
+_DEPTH = 1
+
+
+def _background(items: Iterator[Any], halt: threading.Event, name: str) -> Generator[Any]:
+    """``items`` iterated in a thread of its own, ``_DEPTH`` ahead of the caller; an exception
+    there is raised here. Ends when ``items`` do or ``halt`` is set (then the thread is
+    joined, so nothing reads a source after its caller closed it)."""
+    box: queue.Queue[Any] = queue.Queue(_DEPTH)
+    error: list[BaseException] = []
+
+    def put(item: Any) -> bool:
+        while not halt.is_set():
+            try:
+                box.put(item, timeout=0.05)
+                return True
+            except queue.Full:
+                continue
+        return False
+
+    def work() -> None:
+        try:
+            for item in items:
+                if not put(item):
+                    return
+        except BaseException as err:  # handed to the caller
+            error.append(err)
+        finally:
+            put(_DONE)
+            close = getattr(items, "close", None)
+            if close is not None:
+                close()
+
+    thread = threading.Thread(target=work, name=name, daemon=True)
+    thread.start()
+    finished = False
+    try:
+        while True:
+            try:
+                item = box.get(timeout=0.05)
+            except queue.Empty:
+                if halt.is_set() or not thread.is_alive():
+                    item = box.get_nowait() if not box.empty() else _DONE
+                else:
+                    continue
+            if item is _DONE:
+                break
+            yield item
+        finished = True
+        if error:
+            raise error[0]
+    finally:
+        if not finished or error:  # the caller stopped early, or this thread failed
+            halt.set()
+        thread.join()
+
+
+class _Writer:
+    """Sinks in a thread of their own, fed in order through a bounded queue: ``put`` waits
+    when they lag (nothing is dropped); ``close`` drains the queue and raises what a sink
+    raised."""
+
+    def __init__(self, sinks: Sequence[Sink], stages: Stages, halt: threading.Event) -> None:
+        self.sinks, self.stages, self.halt = sinks, stages, halt
+        self.box: queue.Queue[Any] = queue.Queue(8)
+        self.error: list[BaseException] = []
+        self.thread = threading.Thread(target=self._work, name="socialnav-write", daemon=True)
+        self.thread.start()
+
+    def _work(self) -> None:
+        while True:
+            r = self.box.get()
+            if r is _DONE:
+                return
+            if self.error:
+                continue  # drain after a failure
+            try:
+                with self.stages("write"):
+                    for sink in self.sinks:
+                        sink(r)
+            except BaseException as err:  # raised by close()
+                self.error.append(err)
+                self.halt.set()
+
+    def put(self, r: FrameResult) -> None:
+        if self.error:
+            raise self.error[0]
+        self.box.put(r)
+
+    def close(self) -> None:
+        self.box.put(_DONE)
+        self.thread.join()
+        if self.error:
+            raise self.error[0]
 
 
 class BagSink:
@@ -475,7 +661,13 @@ def replay_recording(
                 open(tmp / "tracks.jsonl", "w") as tracks_file,
             ):
                 sinks: list[Sink] = [BagSink(bag), TracksSink(tracks_file, proc.world), count]
-                run_frames(rec, proc, [*sinks, *([sink] if sink else [])], max_frames=max_frames)
+                run_frames(
+                    rec,
+                    proc,
+                    (),
+                    background=[*sinks, *([sink] if sink else [])],
+                    max_frames=max_frames,
+                )
                 bar.close()
                 skipped = Counter(rec.skipped)
                 duration = rec.duration_s

@@ -23,7 +23,7 @@ from pathlib import Path
 from typing import Any
 
 from bags.errors import BagError
-from socialnav.config import FULL_EVERY, Config
+from socialnav.config import Config
 
 __all__ = [
     "Found",
@@ -31,36 +31,11 @@ __all__ = [
     "find_recordings",
     "format_summary",
     "format_table",
-    "make_detector",
     "run_replays",
 ]
 
 _SPLIT = re.compile(r"^(?P<stem>.+)_(?P<index>\d+)\.bag$")
 _ROS2_FILES = ("*.mcap", "*.db3")
-
-
-def make_detector(
-    backend: str = "auto",
-    imgsz: int = 640,
-    conf: float = 0.25,
-    fast_imgsz: int = 320,
-    full_every: int = FULL_EVERY,
-    *,
-    device: str = "cpu",
-) -> Any:
-    """The person detector for ``backend`` (``auto``: the fastest one installed for ``device``)
-    on ``device`` (``cpu``, ``cuda``, ``cuda:N``; ``auto``: a CUDA GPU when there is one); with
-    ``full_every`` > 1 it runs ``imgsz`` every ``full_every`` frames and ``fast_imgsz`` between."""
-    from perception.backends import make_backend
-
-    return make_backend(
-        backend,
-        imgsz=imgsz,
-        conf=conf,
-        fast_imgsz=fast_imgsz,
-        full_every=full_every,
-        device=device,
-    )
 
 
 # --------------------------------------------------------------------------- finding recordings
@@ -200,17 +175,15 @@ class ReplayWorker:
     cfg: Config
     progress: bool = False
     quiet: bool = True
+    cpus: int | None = None  # the CPUs it may use (socialnav.runtime.thread_policy)
     _loaded: tuple[Any, Any] | None = field(default=None, repr=False)
 
     def _load(self) -> tuple[Any, Any]:
         if self._loaded is None:
-            from costmap.model import load_model
+            from socialnav.runtime import load_runtime
 
-            cfg = self.cfg
-            detector = make_detector(
-                cfg.detector, cfg.imgsz, cfg.conf, cfg.fast_imgsz, cfg.full_every, device=cfg.device
-            )
-            self._loaded = (detector, load_model(cfg.model))
+            rt = load_runtime(self.cfg, cpus=self.cpus)
+            self._loaded = (rt.detector, rt.model)
         return self._loaded
 
     def replay(self, job: _Job) -> dict[str, Any]:
@@ -262,9 +235,9 @@ class ReplayWorker:
 _WORKER: ReplayWorker | None = None
 
 
-def _init_process(cfg: Config) -> None:
+def _init_process(cfg: Config, cpus: int) -> None:
     global _WORKER
-    _WORKER = ReplayWorker(cfg)
+    _WORKER = ReplayWorker(cfg, cpus=cpus)
 
 
 def _in_process(job: _Job) -> dict[str, Any]:
@@ -375,9 +348,12 @@ def _run_local(jobs: int) -> Runner:
         if jobs > 1 and len(work) > 1:
             # spawned, not forked: a child forked while one of this process's threads (torch's,
             # tqdm's) held a lock can wait for it forever (it did, tracing the network)
+            from hw import cpu_info
+
             ctx = multiprocessing.get_context("spawn")
+            cpus = max(1, cpu_info().cpus // jobs)  # the machine's CPUs shared out
             with ProcessPoolExecutor(
-                jobs, mp_context=ctx, initializer=_init_process, initargs=(cfg,)
+                jobs, mp_context=ctx, initializer=_init_process, initargs=(cfg, cpus)
             ) as pool:
                 futures = {pool.submit(_in_process, j): j for j in work}
                 for fut in as_completed(futures):

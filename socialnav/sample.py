@@ -82,3 +82,40 @@ def person_sprites(detector: Detector | None = None, min_score: float = 0.5) -> 
         msg = "no full-body person found in bus.jpg; the detector or its weights are wrong"
         raise RuntimeError(msg)
     return sprites
+
+
+#: Sample-world seeds of the INT8 detector's calibration and held-out frames (the sample
+#: recording itself is seed 0: neither set holds its frames).
+CALIBRATION_SEEDS = (1, 2)
+
+
+def calibration_images(
+    every: int = 5, held_out_every: int = 10
+) -> tuple[list[np.ndarray], list[np.ndarray], str]:
+    """Images to quantize the detector on (``perception.backends.Calibration``): the sample
+    world's camera with the sensor noise of seed 1, every ``every``-th frame; held out for the
+    gate, seed 2's every ``held_out_every``-th frame from the 3rd on, and ultralytics' two real
+    photographs (``bus.jpg``, ``zidane.jpg``)."""
+    from bags.sample import SampleWorld
+
+    sprites = person_sprites()
+    sets = []
+    for seed, start, step in zip(CALIBRATION_SEEDS, (0, 2), (every, held_out_every), strict=True):
+        world = SampleWorld(sprites, seed=seed)
+        rng = np.random.default_rng(seed)
+        sets.append([world.sensor_frame(int(ns), rng)[0] for ns in world.stamps()[start::step]])
+    photos = []
+    for name in _PHOTOS:
+        bgr = cv2.imread(str(asset_path(name)))
+        if bgr is None:
+            msg = f"{asset_path(name)} is not a readable image"
+            raise FileNotFoundError(msg)
+        photos.append(cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB))
+    source = (
+        f"the sample world (seed {CALIBRATION_SEEDS[0]}, every {every}th frame; held out: seed "
+        f"{CALIBRATION_SEEDS[1]}, every {held_out_every}th, and {', '.join(_PHOTOS)})"
+    )
+    return sets[0], sets[1] + photos, source
+
+
+_PHOTOS = ("bus.jpg", "zidane.jpg")

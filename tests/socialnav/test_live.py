@@ -228,15 +228,14 @@ def test_params_defaults_overrides_and_errors(tmp_path):
         read_config(f)
 
 
-def test_live_threads_leave_a_core_to_the_middleware(tmp_path, monkeypatch):
-    import socialnav.config as config
+def test_thread_policy_gives_the_detector_half_the_cpus_and_threads_overrides(tmp_path):
+    from socialnav.runtime import ThreadPolicy, thread_policy
 
     f = tmp_path / "p.yaml"
     f.write_text("threads: 3\n")
-    assert read_config(f).live_threads == 3
-    for cpus, threads in ((1, 1), (2, 1), (8, 7), (None, 1)):
-        monkeypatch.setattr(config.os, "cpu_count", lambda cpus=cpus: cpus)
-        assert Config().live_threads == threads
+    assert thread_policy(read_config(f), cpus=2) == ThreadPolicy(detector=3, network=1, torch=3)
+    for cpus, detector in ((1, 1), (2, 1), (8, 4), (16, 8)):
+        assert thread_policy(Config(), cpus=cpus) == ThreadPolicy(detector, 1, cpus)
 
 
 def test_flags_apply_over_the_params_file(tmp_path, monkeypatch):
@@ -318,7 +317,7 @@ def _replay_costmaps(bag: Path, out: Path, detector_args: dict) -> tuple[dict, d
 
     from costmap.model import load_model
     from socialnav.pipeline import replay_recording
-    from socialnav.replay import make_detector
+    from socialnav.runtime import make_detector
 
     replay_recording([bag], out, make_detector(**detector_args), load_model(), progress=False)
     (mcap_file,) = (out / "bag").glob("*.mcap")

@@ -274,8 +274,9 @@ def test_recordings_are_found_in_a_folder_tree(tmp_path):
 
 def test_a_folder_replays_into_a_mirrored_tree_and_resumes(tmp_path, monkeypatch, capsys):
     import socialnav.replay as rp
+    import socialnav.runtime as runtime
 
-    monkeypatch.setattr(rp, "make_detector", lambda *a, **k: NoPeople())
+    monkeypatch.setattr(runtime, "make_detector", lambda *a, **k: NoPeople())
     root = _collection(tmp_path / "recs")
     # a damaged recording among them: the others still complete, the run says it failed
     bad = root / "day1" / "broken.bag"
@@ -323,9 +324,9 @@ def test_a_folder_replays_into_a_mirrored_tree_and_resumes(tmp_path, monkeypatch
 
 
 def test_one_recording_replayed_twice_is_done_before(tmp_path, monkeypatch, capsys):
-    import socialnav.replay as rp
+    import socialnav.runtime as runtime
 
-    monkeypatch.setattr(rp, "make_detector", lambda *a, **k: NoPeople())
+    monkeypatch.setattr(runtime, "make_detector", lambda *a, **k: NoPeople())
     bag = write_recording(tmp_path / "rec", "mcap", n=2)
     assert main(["replay", str(bag), "--out", str(tmp_path / "o")]) == 0
     capsys.readouterr()

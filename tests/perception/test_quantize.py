@@ -1,0 +1,111 @@
+"""The INT8 detector: the gate's arithmetic, a real NNCF quantization, and how precision is
+chosen."""
+
+from __future__ import annotations
+
+import json
+
+import cv2
+import numpy as np
+import pytest
+
+from perception.backends import (
+    ExportedDetector,
+    ensure_int8,
+    int8_folder,
+    make_backend,
+    resolve_precision,
+)
+from perception.detector import Detections
+from perception.errors import WeightsError
+from perception.quantize import box_agreement
+from perception.weights import default_weights
+
+
+def test_box_agreement_hand_computed():
+    ref = Detections(
+        np.array([[0, 0, 10, 10], [20, 20, 30, 30], [50, 50, 60, 60]]), np.array([0.9, 0.6, 0.3])
+    )
+    other = Detections(np.array([[0, 0, 10, 11], [100, 100, 110, 110]]), np.array([0.8, 0.7]))
+    g = box_agreement([ref], [other])
+    # the two confident boxes: the first found (IoU 100/110), the second not; the 0.3 one does
+    # not count; the far box matches nothing
+    assert (g.boxes, g.found, g.extra) == (2, 1, 1)
+    assert g.median_iou == pytest.approx(100 / 110)
+    assert g.recall == 0.5 and not g.passed
+    assert box_agreement([ref], [ref]).passed
+    empty = box_agreement([Detections.empty()], [Detections.empty()])
+    assert (empty.boxes, empty.recall, empty.passed) == (0, 1.0, True)
+
+
+def _photo(name: str) -> np.ndarray:
+    from socialnav.sample import asset_path
+
+    return cv2.cvtColor(cv2.imread(str(asset_path(name))), cv2.COLOR_BGR2RGB)
+
+
+@pytest.fixture(scope="module")
+def int8(export_cache, sample_bag):
+    """A real quantization on a few frames of the sample recording, into the test cache."""
+    from bags.reader import Recording
+
+    with Recording([sample_bag]) as rec:
+        frames = [f.rgbd.rgb for k, f in zip(range(40), rec.frames(), strict=False) if k % 8 == 0]
+    held_out = [_photo("bus.jpg"), _photo("zidane.jpg")]
+    return ensure_int8(lambda: (frames, held_out, "five sample frames"), progress=False)
+
+
+def test_quantized_detector_agrees_with_fp32_and_records_its_gate(int8):
+    assert int8 == int8_folder(default_weights())
+    record = json.loads((int8 / "calibration.json").read_text())
+    assert record["source"] == "five sample frames"
+    assert (record["calibration_images"], record["held_out_images"]) == (5, 2)
+    assert record["sizes"] == [640, 320]
+    for size in ("640", "320"):
+        g = record["gate"][size]
+        assert g["boxes"] >= 4 and g["found"] == g["boxes"]  # bus.jpg's people, zidane's two
+        assert g["median_iou"] > 0.9
+    assert record["gate"]["passed"]
+    fp32 = ExportedDetector("openvino", imgsz=640)
+    q = ExportedDetector("openvino", imgsz=640, precision="int8")
+    assert q.model_file.parent == int8 and q.model_file.is_file()
+    a, b = fp32.detect(_photo("bus.jpg")), q.detect(_photo("bus.jpg"))
+    assert box_agreement([a], [b]).passed
+    # a second call finds it cached
+    assert ensure_int8(lambda: pytest.fail("quantized again"), progress=False) == int8
+
+
+def test_auto_takes_int8_only_after_a_passed_gate(int8, monkeypatch):
+    import perception.backends as backends
+
+    monkeypatch.setattr(backends, "cpu_runs_int8", lambda: True)
+    assert resolve_precision("auto", "openvino")[0] == "int8"
+    both = make_backend("openvino", imgsz=640, fast_imgsz=320, full_every=2, precision="auto")
+    assert (both.precision, both.full.precision, both.fast.precision) == ("int8",) * 3
+    record = int8 / "calibration.json"
+    text = record.read_text()
+    try:
+        doc = json.loads(text)
+        doc["gate"]["passed"] = False
+        record.write_text(json.dumps(doc))
+        assert resolve_precision("auto", "openvino") == (
+            "fp32",
+            f"the INT8 model failed its gate against FP32 ({record})",
+        )
+        assert resolve_precision("int8", "openvino")[0] == "int8"  # asked for: as asked
+    finally:
+        record.write_text(text)
+    monkeypatch.setattr(backends, "cpu_runs_int8", lambda: False)
+    assert resolve_precision("auto", "openvino") == ("fp32", "OpenVINO runs no INT8 on this CPU")
+
+
+def test_precision_errors(export_cache, tmp_path, monkeypatch):
+    monkeypatch.setenv("SOCIALNAV_CACHE", str(tmp_path))  # no INT8 model here
+    assert resolve_precision("auto", "pytorch") == ("fp32", "the pytorch backend runs FP32")
+    assert resolve_precision("fp32", "openvino") == ("fp32", "asked for")
+    with pytest.raises(ValueError, match="precision must be one of auto, fp32, int8, not 'fp16'"):
+        resolve_precision("fp16", "openvino")
+    with pytest.raises(ValueError, match="INT8 detector runs on OpenVINO only, not onnx"):
+        resolve_precision("int8", "onnx")
+    with pytest.raises(WeightsError, match="make it with `socialnav quantize`"):
+        ExportedDetector("openvino", precision="int8", progress=False)
