@@ -14,6 +14,7 @@ import importlib.util
 import os
 import shutil
 import sys
+import threading
 import warnings
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
@@ -116,6 +117,7 @@ class ExportedDetector:
         device: str = "cpu",
         precision: str = "fp32",
         threads: int | None = None,
+        streams: int = 1,
         model_file: Path | None = None,
     ) -> None:
         if precision not in ("fp32", "int8"):
@@ -160,7 +162,10 @@ class ExportedDetector:
         else:
             self.path = self._export(src, progress)
             self.model_file = next(self.path.glob("*.xml")) if backend == "openvino" else self.path
-        self._runs: dict[tuple[int, int], Callable[[np.ndarray], np.ndarray]] = {}
+        self.streams = streams
+        self._compiled: dict[tuple[int, int], Any] = {}
+        self._local = threading.local()  # a thread's own infer requests (OpenVINO)
+        self._lock = threading.Lock()
         if backend == "onnx":
             self._session = _onnx_session(self.path, self.device)
 
@@ -194,24 +199,32 @@ class ExportedDetector:
         shutil.rmtree(folder, ignore_errors=True)
         tmp.rename(folder)
 
+    #: Threads may call ``detect`` at once: each gets its own OpenVINO infer request (ONNX
+    #: Runtime's ``run`` is thread-safe); they compute in parallel on ``streams`` streams.
+    concurrent = True
+
     def _runner(self, shape: tuple[int, int]) -> Callable[[np.ndarray], np.ndarray]:
-        """The network for inputs of ``shape`` (h, w): OpenVINO compiled for it, or ONNX."""
-        run = self._runs.get(shape)
-        if run is not None:
-            return run
+        """The network for inputs of ``shape`` (h, w): OpenVINO compiled for it (once, for all
+        threads; an infer request per thread), or ONNX."""
         if self.backend == "onnx":
             name = self._session.get_inputs()[0].name
-            run = lambda x: self._session.run(None, {name: x})[0]  # noqa: E731
-        else:
-            import openvino as ov
+            return lambda x: self._session.run(None, {name: x})[0]
+        runs = self._local.__dict__.setdefault("runs", {})
+        run = runs.get(shape)
+        if run is not None:
+            return run
+        with self._lock:
+            compiled = self._compiled.get(shape)
+            if compiled is None:
+                import openvino as ov
 
-            core = ov.Core()
-            model = core.read_model(self.model_file)
-            model.reshape([1, 3, *shape])
-            compiled = core.compile_model(model, "CPU", openvino_config(self.threads))
-            request, out = compiled.create_infer_request(), compiled.outputs[0]
-            run = lambda x: request.infer({0: x})[out]  # noqa: E731
-        self._runs[shape] = run
+                core = ov.Core()
+                model = core.read_model(self.model_file)
+                model.reshape([1, 3, *shape])
+                config = openvino_config(self.threads, self.streams)
+                compiled = self._compiled[shape] = core.compile_model(model, "CPU", config)
+        request, out = compiled.create_infer_request(), compiled.outputs[0]
+        run = runs[shape] = lambda x: request.infer({0: x})[out]
         return run
 
     def letterbox(
@@ -255,15 +268,22 @@ class ExportedDetector:
         return Detections(boxes, scores[kept])
 
 
-def openvino_config(threads: int | None) -> dict[str, Any]:
-    """OpenVINO's CPU settings: latency first, ``threads`` inference threads (None: OpenVINO's
+def openvino_config(threads: int | None, streams: int = 1) -> dict[str, Any]:
+    """OpenVINO's CPU settings: ``streams`` streams (requests computing at once, one per
+    thread that calls ``detect``), ``threads`` inference threads each (None: OpenVINO's
     choice, every core), and float32 arithmetic wherever the model is not INT8. OpenVINO's
     default on a CPU with bf16 units (AMX, AVX-512 BF16) is bfloat16, which moves boxes enough
     that a real HSR frame's person lost their floor position; FP32 means float32 here on every
     CPU, so every class computes the same boxes."""
-    config: dict[str, Any] = {"PERFORMANCE_HINT": "LATENCY", "INFERENCE_PRECISION_HINT": "f32"}
-    if threads is not None:
-        config["INFERENCE_NUM_THREADS"] = threads
+    config: dict[str, Any] = {"INFERENCE_PRECISION_HINT": "f32"}
+    if streams == 1:
+        config["PERFORMANCE_HINT"] = "LATENCY"
+        if threads is not None:
+            config["INFERENCE_NUM_THREADS"] = threads
+    else:
+        config["NUM_STREAMS"] = streams
+        if threads is not None:
+            config["INFERENCE_NUM_THREADS"] = threads * streams
     return config
 
 
@@ -334,11 +354,19 @@ class AlternatingDetector:
             raise ValueError(msg)
         self.full, self.fast, self.every, self.fast_reach = full, fast, every, fast_reach
         self.precision = getattr(full, "precision", "fp32")
+        self.concurrent = getattr(full, "concurrent", False) and getattr(fast, "concurrent", False)
+        self.streams = min(getattr(full, "streams", 1), getattr(fast, "streams", 1))
         self._count = 0
 
     def detect(self, rgb: np.ndarray) -> Detections:
+        """The next image of a stream (the full size on the 1st, the ``every + 1``-th, …)."""
         k, self._count = self._count, self._count + 1
-        if k % self.every == 0:
+        return self.detect_at(rgb, k)
+
+    def detect_at(self, rgb: np.ndarray, index: int) -> Detections:
+        """Image ``index`` of a stream (from 0), whatever order the calls come in: threads that
+        detect frames at once keep the schedule of one that takes them in turn."""
+        if index % self.every == 0:
             return self.full.detect(rgb)
         det = self.fast.detect(rgb)
         return Detections(det.boxes, det.scores, min(det.reach, self.fast_reach))
@@ -454,6 +482,7 @@ def make_backend(
     device: str = "cpu",
     precision: str = "fp32",
     threads: int | None = None,
+    streams: int = 1,
     calibration: Calibration | None = None,
 ) -> Detector:
     """A detector: ``pytorch``, ``openvino``, ``onnx``, or ``auto`` (the fastest installed for
@@ -466,7 +495,8 @@ def make_backend(
             the exported networks are faster).
         precision: ``fp32``, ``int8`` (OpenVINO only) or ``auto`` (``resolve_precision``); the
             detector's ``precision`` attribute says which it runs.
-        threads: OpenVINO's inference threads (None: every core).
+        threads: OpenVINO's inference threads (None: every core), per stream.
+        streams: OpenVINO streams: images detected at once by as many threads.
         calibration: images to quantize on when the INT8 model is not cached yet.
 
     Raises:
@@ -492,6 +522,7 @@ def make_backend(
                 device=device,
                 precision=chosen,
                 threads=threads,
+                streams=streams,
             )
 
         return AlternatingDetector(one(imgsz), one(fast_imgsz), full_every)
@@ -505,4 +536,5 @@ def make_backend(
         device=device,
         precision=chosen,
         threads=threads,
+        streams=streams,
     )

@@ -96,7 +96,8 @@ def main() -> None:
     )
     p.add_argument("--skip-memory", action="store_true", help="leave out the memory check")
     p.add_argument("--precision", default="auto", help="detector precision: auto, fp32, int8")
-    p.add_argument("--threads", type=int, help="the detector's threads (default: the policy's)")
+    p.add_argument("--threads", type=int, help="threads per detector stream (default: policy's)")
+    p.add_argument("--streams", type=int, help="detector streams (default: the policy's)")
     p.add_argument("--skip-rerun", action="store_true", help="leave out the run with rerun on")
     args = p.parse_args()
     from hw import cpu_info
@@ -112,7 +113,7 @@ def main() -> None:
         precision=args.precision,
         threads=args.threads,
     )
-    rt = load_runtime(cfg)
+    rt = load_runtime(cfg, streams=args.streams)
     detector, model = rt.detector, rt.model
     between = f", {args.fast_imgsz} between, full size every {every} frames" if every > 1 else ""
     print(f"detector: {detector.precision}, imgsz {args.imgsz}{between}; {rt.threads.describe()}")

@@ -26,6 +26,7 @@ import threading
 import time
 from collections import Counter
 from collections.abc import Callable, Generator, Iterable, Iterator, Sequence
+from concurrent.futures import Future, ThreadPoolExecutor
 from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
@@ -121,6 +122,7 @@ class Prepared:
     robot_yaw: float
     scan_pose: Transform | None
     goal: np.ndarray | None
+    index: int = 0  # frames prepared before this one
 
 
 class _Warnings:
@@ -220,6 +222,7 @@ class FrameProcessor:
         self.ids: set[int] = set()
         self.had_goal = False
         self._told_no_goal = self._told_far_goal = False
+        self._prepared = 0
 
     def note(self, text: str) -> None:
         """Tell the user something once (stderr, or the node's logger when set)."""
@@ -252,12 +255,18 @@ class FrameProcessor:
             pose = _camera_pose(tf, frame, self.calibration, self.cfg, self.world, self.warn)
             if pose is None:
                 return None
-            return Prepared(frame, *pose, _goal(tf, frame, self.cfg, self.world))
+            self._prepared += 1
+            goal = _goal(tf, frame, self.cfg, self.world)
+            return Prepared(frame, *pose, goal, self._prepared - 1)
 
     def detect(self, prepared: Prepared) -> Detections:
-        """The people in a prepared frame's image (frames must come in order: the detector's
-        schedule of image sizes counts them)."""
+        """The people in a prepared frame's image. Threads may detect several frames at once
+        when the detector is ``concurrent``: the schedule of image sizes follows the frames'
+        indices, not the order of the calls."""
         with self.stages("detect"):
+            at = getattr(self.detector, "detect_at", None)
+            if at is not None:
+                return at(prepared.frame.rgbd.rgb, prepared.index)
             return self.detector.detect(prepared.frame.rgbd.rgb)
 
     def finish(self, prepared: Prepared, det: Detections) -> FrameResult | None:
@@ -423,12 +432,14 @@ def run_frames(
     frames were processed or ``halt`` is set (it is set on return, so a live source that
     watches it stops too). When the source's clock jumps back, the tracks restart.
 
-    Four threads work at once, each on its own frame, frames in order through each: the
-    source (decoding) and ``proc.prepare``; ``proc.detect`` (OpenVINO and torch compute without
-    Python's lock); ``proc.finish`` and ``sinks`` (this thread); ``background``, the sinks
-    that may lag (files, rerun: behind a bounded queue, so nothing is dropped and memory stays
-    bounded). Each thread sees its frames in the order of a sequential run and TF is read
-    before the next frame is, so the outputs are those of ``proc.process`` frame after frame.
+    Threads work at once, each on its own frame: the source (decoding) and ``proc.prepare``;
+    ``proc.detect``, in as many threads as the detector has streams when it is ``concurrent``
+    (OpenVINO computes without Python's lock: on two cores, two frames' detections run at
+    once, one thread each); ``proc.finish`` and ``sinks`` (this thread), frames in order;
+    ``background``, the sinks that may lag (files, rerun: behind a bounded queue, so nothing
+    is dropped and memory stays bounded), frames in order. TF is read before the next frame
+    is, the detector's schedule follows the frames' indices and tracking takes them in order,
+    so the outputs are those of ``proc.process`` frame after frame.
 
     ``source_stage`` names the stage the source's time counts as (``decode`` for recordings;
     live sources wait for the camera, which is no stage).
@@ -447,15 +458,20 @@ def run_frames(
             if p is not None:
                 yield p, jumps
 
-    def detected() -> Iterator[tuple[Prepared, int, Detections]]:
-        for p, jumps in _background(prepared(), halt, "socialnav-source"):
-            yield p, jumps, proc.detect(p)
+    workers = getattr(proc.detector, "streams", 1) if getattr(proc.detector, "concurrent", 0) else 1
+    pool = ThreadPoolExecutor(workers, thread_name_prefix="socialnav-detect")
+
+    def submitted() -> Iterator[tuple[Prepared, int, Future[Detections]]]:
+        for p, jumps in prepared():
+            yield p, jumps, pool.submit(proc.detect, p)
 
     writer = _Writer(background, proc.stages, halt) if background else None
     jumps = source.time_jumps
-    results = _background(detected(), halt, "socialnav-detect")
+    # in flight: a frame being finished, ``workers`` being detected, one waiting for them
+    results = _background(submitted(), halt, "socialnav-source", depth=workers)
     try:
-        for p, j, det in results:
+        for p, j, future in results:
+            det = future.result()
             if j != jumps:
                 jumps = j
                 proc.restart_tracking()
@@ -471,21 +487,22 @@ def run_frames(
                 return
     finally:
         halt.set()
-        results.close()  # joins the threads
+        results.close()  # joins the source's thread
+        pool.shutdown(wait=True, cancel_futures=True)
         if writer is not None:
             writer.close()
 
 
 _DONE = object()
-#: Frames in flight between two threads of ``run_frames`` (one being worked on, one waiting).
-_DEPTH = 1
 
 
-def _background(items: Iterator[Any], halt: threading.Event, name: str) -> Generator[Any]:
-    """``items`` iterated in a thread of its own, ``_DEPTH`` ahead of the caller; an exception
-    there is raised here. Ends when ``items`` do or ``halt`` is set (then the thread is
-    joined, so nothing reads a source after its caller closed it)."""
-    box: queue.Queue[Any] = queue.Queue(_DEPTH)
+def _background(
+    items: Iterator[Any], halt: threading.Event, name: str, depth: int = 1
+) -> Generator[Any]:
+    """``items`` iterated in a thread of its own, up to ``depth`` ahead of the caller; an
+    exception there is raised here. Ends when ``items`` do or ``halt`` is set (then the thread
+    is joined, so nothing reads a source after its caller closed it)."""
+    box: queue.Queue[Any] = queue.Queue(depth)
     error: list[BaseException] = []
 
     def put(item: Any) -> bool:

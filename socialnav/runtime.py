@@ -3,11 +3,14 @@ cost model. Replay (one process, ``--jobs`` workers, Ray actors), the live nodes
 all start here, once, so the threads are set in one place.
 
 The thread policy (``thread_policy``), for a run of ``run_frames`` on C CPUs shared by P
-processes (C/P each): the detector's OpenVINO threads ``threads`` (default: half of C/P, at
-least 1: on two cores the detector computes on one while decoding, localisation, tracking, the
-network and the writers use the other; ``scripts/bench_replay.py --threads``), the social
-network one OpenVINO thread (a map is 0.7 ms), torch's intra-op threads C/P (only the PyTorch
-detector and batch predictions use torch).
+processes (N = C/P each): the detector computes two frames at once (two OpenVINO streams, from
+two threads: ``run_frames``) when N ≥ 2, each stream with ``threads`` threads (default: N/4, at
+least 1); the social network one OpenVINO thread (a map is 0.7 ms); torch's intra-op threads
+N (only the PyTorch detector and batch predictions use torch). On two cores that is two
+single-threaded detections beside decoding, localisation, tracking, the network and the
+writers: the rest of the pipeline fills the gaps the detector leaves, where one stream of one
+or two threads left the detector the bottleneck (``scripts/bench_replay.py --threads``,
+``--streams``; README "Speed").
 """
 
 from __future__ import annotations
@@ -25,14 +28,16 @@ class ThreadPolicy:
     """Threads of one process (see the module docstring).
 
     Attributes:
-        detector: OpenVINO inference threads of the detector.
+        detector: OpenVINO inference threads of each of the detector's streams.
         network: OpenVINO inference threads of the social network.
         torch: torch's intra-op threads.
+        streams: the detector's streams (frames detected at once).
     """
 
     detector: int
     network: int
     torch: int
+    streams: int = 1
 
     def apply(self) -> None:
         """Set torch's threads (OpenVINO's are given to each compiled model)."""
@@ -41,17 +46,24 @@ class ThreadPolicy:
         torch.set_num_threads(self.torch)
 
     def describe(self) -> str:
-        return f"threads: detector {self.detector}, network {self.network}, torch {self.torch}"
+        return (
+            f"threads: detector {self.streams} × {self.detector}, network {self.network}, "
+            f"torch {self.torch}"
+        )
 
 
-def thread_policy(cfg: Config, *, cpus: int | None = None) -> ThreadPolicy:
+def thread_policy(
+    cfg: Config, *, cpus: int | None = None, streams: int | None = None
+) -> ThreadPolicy:
     """The threads of a process that may use ``cpus`` CPUs (default: all of this process's;
-    a replay worker of P on C CPUs: C/P), ``cfg.threads`` for the detector when set."""
+    a replay worker of P on C CPUs: C/P); ``cfg.threads`` per detector stream when set,
+    ``streams`` to choose them (benchmarks)."""
     from hw import cpu_info
 
     share = max(1, cpus or cpu_info().cpus)
-    detector = cfg.threads or max(1, share // 2)
-    return ThreadPolicy(detector=detector, network=1, torch=cfg.threads or share)
+    streams = streams or (2 if share >= 2 else 1)
+    detector = cfg.threads or max(1, share // (2 * streams))
+    return ThreadPolicy(detector=detector, network=1, torch=share, streams=streams)
 
 
 def make_detector(
@@ -64,13 +76,14 @@ def make_detector(
     device: str = "cpu",
     precision: str = "auto",
     threads: int | None = None,
+    streams: int = 1,
 ) -> Any:
     """The person detector for ``backend`` (``auto``: the fastest one installed for ``device``)
     on ``device`` (``cpu``, ``cuda``, ``cuda:N``; ``auto``: a CUDA GPU when there is one); with
     ``full_every`` > 1 it runs ``imgsz`` every ``full_every`` frames and ``fast_imgsz`` between.
     ``precision``: ``auto`` (INT8 where this CPU runs it, quantized on the sample world's
     frames on first use: ``socialnav.sample.calibration_images``), ``fp32`` or ``int8``;
-    ``threads``: OpenVINO's inference threads."""
+    ``threads``: OpenVINO's inference threads of each of ``streams`` streams."""
     from perception.backends import make_backend
     from socialnav.sample import calibration_images
 
@@ -83,6 +96,7 @@ def make_detector(
         device=device,
         precision=precision,
         threads=threads,
+        streams=streams,
         calibration=calibration_images,
     )
 
@@ -96,7 +110,7 @@ class Runtime:
     threads: ThreadPolicy
 
 
-def load_runtime(cfg: Config, *, cpus: int | None = None) -> Runtime:
+def load_runtime(cfg: Config, *, cpus: int | None = None, streams: int | None = None) -> Runtime:
     """Apply the thread policy for ``cpus`` CPUs (``thread_policy``), load the detector and the
     social cost model.
 
@@ -106,7 +120,7 @@ def load_runtime(cfg: Config, *, cpus: int | None = None) -> Runtime:
     """
     from costmap.model import load_model
 
-    policy = thread_policy(cfg, cpus=cpus)
+    policy = thread_policy(cfg, cpus=cpus, streams=streams)
     policy.apply()
     detector = make_detector(
         cfg.detector,
@@ -117,5 +131,6 @@ def load_runtime(cfg: Config, *, cpus: int | None = None) -> Runtime:
         device=cfg.device,
         precision=cfg.precision,
         threads=policy.detector,
+        streams=policy.streams,
     )
     return Runtime(detector, load_model(cfg.model, threads=policy.network), policy)

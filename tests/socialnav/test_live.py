@@ -228,14 +228,15 @@ def test_params_defaults_overrides_and_errors(tmp_path):
         read_config(f)
 
 
-def test_thread_policy_gives_the_detector_half_the_cpus_and_threads_overrides(tmp_path):
+def test_thread_policy_two_detector_streams_sharing_the_cpus_and_threads_overrides(tmp_path):
     from socialnav.runtime import ThreadPolicy, thread_policy
 
     f = tmp_path / "p.yaml"
     f.write_text("threads: 3\n")
-    assert thread_policy(read_config(f), cpus=2) == ThreadPolicy(detector=3, network=1, torch=3)
-    for cpus, detector in ((1, 1), (2, 1), (8, 4), (16, 8)):
-        assert thread_policy(Config(), cpus=cpus) == ThreadPolicy(detector, 1, cpus)
+    assert thread_policy(read_config(f), cpus=2) == ThreadPolicy(3, 1, 2, streams=2)
+    for cpus, streams, detector in ((1, 1, 1), (2, 2, 1), (8, 2, 2), (16, 2, 4)):
+        assert thread_policy(Config(), cpus=cpus) == ThreadPolicy(detector, 1, cpus, streams)
+    assert thread_policy(Config(), cpus=2, streams=1) == ThreadPolicy(1, 1, 2, streams=1)
 
 
 def test_flags_apply_over_the_params_file(tmp_path, monkeypatch):
