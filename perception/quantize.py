@@ -169,8 +169,7 @@ def quantize(
         ignored_scope=_head_scope(model),
         subset_size=len(data),
         # the full bias correction, not the fast one: its boxes are closer to FP32's (held-out
-        # median IoU at 640: 0.986 against 0.984), and on the sample recording the queue is
-        # joined on 92.9 % of frames against 89.3 % (FP32: 92.1 %; scripts/bench_replay.py)
+        # median IoU at 640: 0.988 against 0.984; README "Speed")
         fast_bias_correction=False,
     )
     tmp = int8_folder.with_name(int8_folder.name + ".partial")

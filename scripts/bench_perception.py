@@ -112,13 +112,24 @@ def compare_boxes(reference, other, images: list[np.ndarray]) -> float:
     return worst
 
 
+def _make(backend: str, **kw):
+    """``make_backend`` for a name of ``--backend`` (``openvino-int8``: the INT8 detector)."""
+    name, _, precision = backend.partition("-")
+    return make_backend(name, precision=precision or "fp32", **kw)
+
+
 def main() -> None:
     from perception.detector import offline_ultralytics
 
     offline_ultralytics()  # before anything imports ultralytics
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--bag", type=Path, help="sample recording (default: the demo's cached one)")
-    p.add_argument("--backend", nargs="+", default=["pytorch", "openvino"])
+    p.add_argument(
+        "--backend",
+        nargs="+",
+        default=["pytorch", "openvino", "openvino-int8"],
+        help="detectors: pytorch, openvino, onnx (FP32), openvino-int8 (socialnav quantize)",
+    )
     p.add_argument("--imgsz", nargs="+", type=int, default=[640, 320])
     p.add_argument("--every", type=int, default=1, help="use every N-th frame")
     p.add_argument("--conf", type=float, default=0.25, help="detector confidence threshold")
@@ -139,7 +150,7 @@ def main() -> None:
     header = None
     for backend in args.backend:
         for imgsz in args.imgsz:
-            det = make_backend(backend, imgsz=imgsz, conf=args.conf)
+            det = _make(backend, imgsz=imgsz, conf=args.conf)
             detectors[backend, imgsz] = det
             res = evaluate(bag, det, args.every, world)
             res.pop("_times")
@@ -150,7 +161,7 @@ def main() -> None:
     if args.alternate and len(args.imgsz) == 2:
         full, fast = args.imgsz
         for backend in args.backend:
-            det = make_backend(
+            det = _make(
                 backend, imgsz=full, conf=args.conf, fast_imgsz=fast, full_every=args.alternate
             )
             res = evaluate(bag, det, args.every, world)
@@ -165,6 +176,12 @@ def main() -> None:
     with Recording([bag]) as rec:
         frames = [f.rgbd.rgb for k, f in enumerate(rec.frames()) if k % 20 == 0]
     for (backend, imgsz), det in detectors.items():
+        if backend.endswith("-int8") and (fp32 := detectors.get(("openvino", imgsz))):
+            print(
+                f"{backend} {imgsz} vs openvino (FP32) {imgsz}: smallest IoU of boxes (score ≥ "
+                f"0.5) on recording frames {compare_boxes(fp32, det, frames):.3f}, on bus.jpg, "
+                f"zidane.jpg {compare_boxes(fp32, det, images):.3f}"
+            )
         ref = detectors.get(("pytorch", imgsz))
         if backend == "pytorch" or ref is None:
             continue

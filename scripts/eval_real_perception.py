@@ -7,6 +7,7 @@ front is found in every frame within 0.20 m of their torso's range; people in th
 found where their depth is valid.
 
     .venv/bin/python scripts/eval_real_perception.py [--imgsz 640 320] [--backend auto]
+                                                     [--precision fp32|int8|auto]
 """
 
 from __future__ import annotations
@@ -49,6 +50,7 @@ def main() -> None:
     p.add_argument("--imgsz", nargs="+", type=int, default=[640, 320])
     p.add_argument("--backend", default="auto")
     p.add_argument("--conf", type=float, default=0.25)
+    p.add_argument("--precision", default="fp32", help="fp32, int8 (socialnav quantize) or auto")
     args = p.parse_args()
     from hw import cpu_info
 
@@ -61,9 +63,10 @@ def main() -> None:
     labels = json.loads(LABELS.read_text())
     calib = read_calibration(CALIB)
     for imgsz in args.imgsz:
-        det = make_backend(args.backend, imgsz=imgsz, conf=args.conf)
+        det = make_backend(args.backend, imgsz=imgsz, conf=args.conf, precision=args.precision)
         rows = evaluate(det, labels, calib)
-        print(f"\n{type(det).__name__} {getattr(det, 'backend', 'pytorch')} imgsz {imgsz}")
+        kind = f"{getattr(det, 'backend', 'pytorch')} {det.precision}"  # type: ignore[attr-defined]
+        print(f"\n{type(det).__name__} {kind} imgsz {imgsz}")
         cols = ("torso m", "detected", "observed m", "error m")
         print(f"{'frame':10} {'person':6} " + " ".join(f"{c:>10}" for c in cols))
         for name, who, c in rows:

@@ -90,12 +90,12 @@ CALIBRATION_SEEDS = (1, 2)
 
 
 def calibration_images(
-    every: int = 5, held_out_every: int = 10
+    every: int = 3, held_out_every: int = 10
 ) -> tuple[list[np.ndarray], list[np.ndarray], str]:
     """Images to quantize the detector on (``perception.backends.Calibration``): the sample
-    world's camera with the sensor noise of seed 1, every ``every``-th frame; held out for the
-    gate, seed 2's every ``held_out_every``-th frame from the 3rd on, and ultralytics' two real
-    photographs (``bus.jpg``, ``zidane.jpg``)."""
+    world's camera with the sensor noise of seed 1, every ``every``-th frame (80 images); held
+    out for the gate, seed 2's every ``held_out_every``-th frame from the 3rd on, and
+    ultralytics' two real photographs (``bus.jpg``, ``zidane.jpg``)."""
     from bags.sample import SampleWorld
 
     sprites = person_sprites()
@@ -112,8 +112,8 @@ def calibration_images(
             raise FileNotFoundError(msg)
         photos.append(cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB))
     source = (
-        f"the sample world (seed {CALIBRATION_SEEDS[0]}, every {every}th frame; held out: seed "
-        f"{CALIBRATION_SEEDS[1]}, every {held_out_every}th, and {', '.join(_PHOTOS)})"
+        f"the sample world (seed {CALIBRATION_SEEDS[0]}, one frame in {every}; held out: seed "
+        f"{CALIBRATION_SEEDS[1]}, one in {held_out_every}, and {', '.join(_PHOTOS)})"
     )
     return sets[0], sets[1] + photos, source
 

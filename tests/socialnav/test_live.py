@@ -462,3 +462,43 @@ def test_ros1_node_exits_with_one_line_when_the_master_goes(tmp_path):
     last = log.read_text().strip().splitlines()[-1]
     assert last.startswith("socialnav: error: the ROS master went away")
     assert "Traceback" not in log.read_text()
+
+
+def test_the_live_schedule_halves_the_full_size_rate_when_the_detector_falls_behind(monkeypatch):
+    from collections import Counter
+    from types import SimpleNamespace
+
+    import socialnav.live as live
+
+    clock = [0.0]
+    monkeypatch.setattr(live.time, "monotonic", lambda: clock[0])
+    detector = SimpleNamespace(every=4)
+    proc = SimpleNamespace(stages=SimpleNamespace(seconds={"detect": 0.0}), counts=Counter())
+    said: list[str] = []
+    mw = SimpleNamespace(info=said.append)
+    schedule = live._Schedule(detector, proc, mw)
+
+    def frames(n: int, detect_s: float, period_s: float = 0.1) -> None:
+        for _ in range(n):
+            clock[0] += period_s
+            proc.counts["processed"] += 1
+            proc.stages.seconds["detect"] += detect_s
+            stamp = round(clock[0] * 1e9)
+            schedule(SimpleNamespace(frame=SimpleNamespace(rgbd=SimpleNamespace(stamp_ns=stamp))))
+
+    frames(25, 0.05)  # half the period: kept
+    assert detector.every == 4 and not said
+    frames(25, 0.09)  # 90 % now: the full size half as often
+    assert detector.every == 8
+    # the window of frames 22–41: 4 at 50 % and 16 at 90 %, 82 % on average
+    assert said == [
+        "socialnav: the detector took 82 % of the camera's period: the full image size now "
+        "every 8 frames"
+    ]
+    frames(200, 0.095)
+    assert detector.every == 16  # at most every 16th frame
+    frames(50, 0.02)  # 20 %: back, but never beyond the configured 4
+    assert detector.every == 4
+    frames(25, 0.02)
+    assert detector.every == 4
+    assert schedule.summary() == {"full_every": {"configured": 4, "range": [4, 16], "changes": 4}}
