@@ -309,3 +309,21 @@ def test_an_unknown_mixture_and_negative_workers_are_refused():
         TrainConfig(mixture="nope")
     with pytest.raises(ValueError, match=r"workers must be ≥ 0 .*, got -1"):
         TrainConfig(workers=-1)
+
+
+def test_native_precision_is_bf16_only_where_bf16_units_are(monkeypatch):
+    import hw
+    from costmap.train import native_precision
+
+    monkeypatch.setattr(torch.cuda, "is_available", lambda: False)
+    for flags, want in (("avx2 fma", "fp32"), ("avx2 fma avx512f avx512_bf16", "bf16")):
+        info = hw.parse_cpuinfo(f"model name: X\nflags: {flags}\n", 2)
+        monkeypatch.setattr(hw, "cpu_info", lambda info=info: info)
+        assert native_precision() == want
+        assert native_precision("cpu") == want
+        assert native_precision("cuda") == "bf16"
+    capped = hw.parse_cpuinfo(
+        "model name: X\nflags: avx2 fma avx512f amx_tile amx_bf16\n", 2, "AVX2"
+    )
+    monkeypatch.setattr(hw, "cpu_info", lambda: capped)
+    assert native_precision("cpu") == "fp32"  # oneDNN capped to AVX2 has no bf16 kernels

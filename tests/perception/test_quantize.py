@@ -109,3 +109,25 @@ def test_precision_errors(export_cache, tmp_path, monkeypatch):
         resolve_precision("int8", "onnx")
     with pytest.raises(WeightsError, match="make it with `socialnav quantize`"):
         ExportedDetector("openvino", precision="int8", progress=False)
+
+
+def test_quantize_command_reports_the_gate(int8, capsys):
+    from socialnav.cli import main
+
+    assert main(["quantize"]) == 0
+    out = capsys.readouterr().out.splitlines()
+    assert out[0] == f"{int8} exists (pass --force to quantize again)"
+    assert out[1] == f"INT8 detector: {int8}"
+    assert out[2] == "calibrated on 5 images of five sample frames"
+    assert out[3].startswith("  640: ") and out[4].startswith("  320: ")
+    assert out[-1] == "gate (FP32 boxes with score ≥ 0.5 found with IoU ≥ 0.5 in ≥ 98%): passed"
+    record = int8 / "calibration.json"
+    text = record.read_text()
+    try:
+        doc = json.loads(text)
+        doc["gate"]["passed"] = False
+        record.write_text(json.dumps(doc))
+        assert main(["quantize"]) == 1
+        assert capsys.readouterr().out.splitlines()[-1].endswith(": FAILED")
+    finally:
+        record.write_text(text)
