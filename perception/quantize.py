@@ -28,7 +28,15 @@ import numpy as np
 
 from perception.errors import WeightsError
 
-__all__ = ["GATE_IOU", "GATE_RECALL", "GATE_SCORE", "Gate", "box_agreement", "quantize"]
+__all__ = [
+    "GATE_IOU",
+    "GATE_RECALL",
+    "GATE_SCORE",
+    "Gate",
+    "box_agreement",
+    "box_iou",
+    "quantize",
+]
 
 log = logging.getLogger(__name__)
 
@@ -73,7 +81,7 @@ def box_agreement(reference: Sequence[Any], other: Sequence[Any]) -> Gate:
         want = ref.boxes[ref.scores >= GATE_SCORE]
         total += len(want)
         if len(want) and len(det):
-            m = _iou(want, det.boxes)
+            m = box_iou(want, det.boxes)
             best = m.max(axis=1)
             found += int(np.sum(best >= GATE_IOU))
             ious += best[best >= GATE_IOU].tolist()
@@ -83,12 +91,12 @@ def box_agreement(reference: Sequence[Any], other: Sequence[Any]) -> Gate:
             if len(any_ref) == 0:
                 extra += len(confident)
             else:
-                extra += int(np.sum(_iou(confident, any_ref).max(axis=1) < GATE_IOU))
+                extra += int(np.sum(box_iou(confident, any_ref).max(axis=1) < GATE_IOU))
     return Gate(total, found, float(np.median(ious)) if ious else 0.0, extra)
 
 
-def _iou(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """(n, m) IoU of xyxy boxes."""
+def box_iou(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """(n, m) IoU of xyxy boxes (0 where both are empty)."""
     x1 = np.maximum(a[:, None, 0], b[None, :, 0])
     y1 = np.maximum(a[:, None, 1], b[None, :, 1])
     x2 = np.minimum(a[:, None, 2], b[None, :, 2])

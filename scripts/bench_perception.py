@@ -25,22 +25,12 @@ from bags.reader import Recording
 from bags.sample import SampleWorld, read_ground_truth
 from perception.backends import make_backend
 from perception.localize import localize
+from perception.quantize import box_iou as iou
 from socialnav.demo import sample_recording
 from socialnav.sample import asset_path, person_sprites
 
 MAX_RANGE = 6.0  # people fully in view (SampleWorld.fully_in_view) within 6 m count for recall
 GHOST = 0.5
-
-
-def iou(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """(n, m) IoU of xyxy boxes."""
-    x1 = np.maximum(a[:, None, 0], b[None, :, 0])
-    y1 = np.maximum(a[:, None, 1], b[None, :, 1])
-    x2 = np.minimum(a[:, None, 2], b[None, :, 2])
-    y2 = np.minimum(a[:, None, 3], b[None, :, 3])
-    inter = np.clip(x2 - x1, 0, None) * np.clip(y2 - y1, 0, None)
-    area = lambda r: (r[:, 2] - r[:, 0]) * (r[:, 3] - r[:, 1])  # noqa: E731
-    return inter / (area(a)[:, None] + area(b)[None, :] - inter)
 
 
 _IN_VIEW: dict[int, np.ndarray] = {}

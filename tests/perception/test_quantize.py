@@ -4,6 +4,9 @@ chosen."""
 from __future__ import annotations
 
 import json
+from collections.abc import Iterator
+from contextlib import contextmanager
+from pathlib import Path
 
 import cv2
 import numpy as np
@@ -36,6 +39,19 @@ def test_box_agreement_hand_computed():
     assert box_agreement([ref], [ref]).passed
     empty = box_agreement([Detections.empty()], [Detections.empty()])
     assert (empty.boxes, empty.recall, empty.passed) == (0, 1.0, True)
+
+
+@contextmanager
+def _gate_failed(record: Path) -> Iterator[None]:
+    """``calibration.json`` saying the gate failed, for the block; then as it was."""
+    text = record.read_text()
+    doc = json.loads(text)
+    doc["gate"]["passed"] = False
+    try:
+        record.write_text(json.dumps(doc))
+        yield
+    finally:
+        record.write_text(text)
 
 
 def _photo(name: str) -> np.ndarray:
@@ -83,18 +99,12 @@ def test_auto_takes_int8_only_after_a_passed_gate(int8, monkeypatch):
     both = make_backend("openvino", imgsz=640, fast_imgsz=320, full_every=2, precision="auto")
     assert (both.precision, both.full.precision, both.fast.precision) == ("int8",) * 3
     record = int8 / "calibration.json"
-    text = record.read_text()
-    try:
-        doc = json.loads(text)
-        doc["gate"]["passed"] = False
-        record.write_text(json.dumps(doc))
+    with _gate_failed(record):
         assert resolve_precision("auto", "openvino") == (
             "fp32",
             f"the INT8 model failed its gate against FP32 ({record})",
         )
         assert resolve_precision("int8", "openvino")[0] == "int8"  # asked for: as asked
-    finally:
-        record.write_text(text)
     monkeypatch.setattr(backends, "cpu_runs_int8", lambda: False)
     assert resolve_precision("auto", "openvino") == ("fp32", "OpenVINO runs no INT8 on this CPU")
 
@@ -121,13 +131,6 @@ def test_quantize_command_reports_the_gate(int8, capsys):
     assert out[2] == "calibrated on 5 images of five sample frames"
     assert out[3].startswith("  640: ") and out[4].startswith("  320: ")
     assert out[-1] == "gate (FP32 boxes with score ≥ 0.5 found with IoU ≥ 0.5 in ≥ 98%): passed"
-    record = int8 / "calibration.json"
-    text = record.read_text()
-    try:
-        doc = json.loads(text)
-        doc["gate"]["passed"] = False
-        record.write_text(json.dumps(doc))
+    with _gate_failed(int8 / "calibration.json"):
         assert main(["quantize"]) == 1
         assert capsys.readouterr().out.splitlines()[-1].endswith(": FAILED")
-    finally:
-        record.write_text(text)
