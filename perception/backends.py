@@ -271,11 +271,14 @@ class ExportedDetector:
 def openvino_config(threads: int | None, streams: int = 1) -> dict[str, Any]:
     """OpenVINO's CPU settings: ``streams`` streams (requests computing at once, one per
     thread that calls ``detect``), ``threads`` inference threads each (None: OpenVINO's
-    choice, every core), and float32 arithmetic wherever the model is not INT8. OpenVINO's
+    choice, every core), threads not pinned to cores, and float32 arithmetic wherever the
+    model is not INT8. OpenVINO's
     default on a CPU with bf16 units (AMX, AVX-512 BF16) is bfloat16, which moves boxes enough
     that a real HSR frame's person lost their floor position; FP32 means float32 here on every
     CPU, so every class computes the same boxes."""
-    config: dict[str, Any] = {"INFERENCE_PRECISION_HINT": "f32"}
+    # not pinned: the pipeline's own threads share the cores with the streams (pinned, the
+    # replay on two cores made 24.2 frames/s against 29.0 unpinned, capped to AVX2: README)
+    config: dict[str, Any] = {"INFERENCE_PRECISION_HINT": "f32", "ENABLE_CPU_PINNING": False}
     if streams == 1:
         config["PERFORMANCE_HINT"] = "LATENCY"
         if threads is not None:
