@@ -353,6 +353,7 @@ def run_live(
             max_frames=max_frames,
             source_stage="wait",
             halt=stop,
+            lockstep=True,  # TF decided as a replay decides it (cell for cell)
         )
         time.sleep(0.3)  # let the publishers send the last maps
     finally:

@@ -426,6 +426,7 @@ def run_frames(
     max_frames: int | None = None,
     source_stage: str = "decode",
     halt: threading.Event | None = None,
+    lockstep: bool = False,
 ) -> None:
     """The run loop of replay and the live nodes: each frame of ``source`` through ``proc``,
     each result to every sink (timed as ``write``), until the source ends, ``max_frames``
@@ -442,13 +443,21 @@ def run_frames(
     so the outputs are those of ``proc.process`` frame after frame.
 
     ``source_stage`` names the stage the source's time counts as (``decode`` for recordings;
-    live sources wait for the camera, which is no stage).
+    live sources wait for the camera, which is no stage). ``lockstep``: the source is asked for
+    a frame only once the one before is finished (live: a ``MessageSync`` takes in TF when it
+    is asked for a frame, and hands a frame on as soon as TF places it within its tolerance;
+    asked early, it decided frames on less TF than a replay of the same messages does).
     """
     halt = halt or threading.Event()
+    turn = threading.Semaphore(1)
 
     def prepared() -> Iterator[tuple[Prepared, int]]:
         frames = iter(source.frames())
         while True:
+            if lockstep:
+                while not turn.acquire(timeout=0.05):
+                    if halt.is_set():
+                        return
             with proc.stages(source_stage):
                 frame = next(frames, None)
             if frame is None:
@@ -457,6 +466,8 @@ def run_frames(
             p = proc.prepare(frame, source.tf)
             if p is not None:
                 yield p, jumps
+            elif lockstep:
+                turn.release()  # skipped: nothing to finish
 
     workers = getattr(proc.detector, "streams", 1) if getattr(proc.detector, "concurrent", 0) else 1
     pool = ThreadPoolExecutor(workers, thread_name_prefix="socialnav-detect")
@@ -476,11 +487,14 @@ def run_frames(
                 jumps = j
                 proc.restart_tracking()
             r = proc.finish(p, det)
+            if r is not None:
+                with proc.stages("write"):
+                    for sink in sinks:
+                        sink(r)
+            if lockstep:
+                turn.release()
             if r is None:
                 continue
-            with proc.stages("write"):
-                for sink in sinks:
-                    sink(r)
             if writer is not None:
                 writer.put(r)
             if max_frames is not None and proc.counts["processed"] >= max_frames:
