@@ -289,7 +289,7 @@ def run_live(
     def load(cfg: Config) -> tuple[Any, Any, Any]:
         try:
             calibration = calibration_file(cfg)
-            rt = load_runtime(cfg)
+            rt = load_runtime(cfg, streams=1)  # lockstep: one frame in flight
         except (ReplayError, ModelError, PerceptionError, ValueError, OSError) as err:
             raise LiveError(str(err)) from err
         _warm_up(rt.detector, rt.model)

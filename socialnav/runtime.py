@@ -10,7 +10,9 @@ N (only the PyTorch detector and batch predictions use torch). On two cores that
 single-threaded detections beside decoding, localisation, tracking, the network and the
 writers: the rest of the pipeline fills the gaps the detector leaves, where one stream of one
 or two threads left the detector the bottleneck (``scripts/bench_replay.py --threads``,
-``--streams``; README "Speed").
+``--streams``; README "Speed"). A live node runs in lockstep (one frame in flight,
+``run_frames``): one stream of all N CPUs (capped to AVX2, ROS 1 at 10 Hz: p95 121 ms against
+144 with two streams of one).
 """
 
 from __future__ import annotations
@@ -62,7 +64,7 @@ def thread_policy(
 
     share = max(1, cpus or cpu_info().cpus)
     streams = streams or (2 if share >= 2 else 1)
-    detector = cfg.threads or max(1, share // (2 * streams))
+    detector = cfg.threads or (share if streams == 1 else max(1, share // (2 * streams)))
     return ThreadPolicy(detector=detector, network=1, torch=share, streams=streams)
 
 

@@ -236,7 +236,8 @@ def test_thread_policy_two_detector_streams_sharing_the_cpus_and_threads_overrid
     assert thread_policy(read_config(f), cpus=2) == ThreadPolicy(3, 1, 2, streams=2)
     for cpus, streams, detector in ((1, 1, 1), (2, 2, 1), (8, 2, 2), (16, 2, 4)):
         assert thread_policy(Config(), cpus=cpus) == ThreadPolicy(detector, 1, cpus, streams)
-    assert thread_policy(Config(), cpus=2, streams=1) == ThreadPolicy(1, 1, 2, streams=1)
+    # one stream (a live node in lockstep): all the CPUs
+    assert thread_policy(Config(), cpus=2, streams=1) == ThreadPolicy(2, 1, 2, streams=1)
 
 
 def test_flags_apply_over_the_params_file(tmp_path, monkeypatch):
