@@ -33,6 +33,9 @@ from perception.detector import (
 from perception.errors import DeviceError, WeightsError
 from perception.weights import default_weights, sha256_of
 
+#: Held while a thread makes an OpenVINO infer request's first numpy array (``_runner``).
+_FIRST_ARRAY = threading.Lock()
+
 __all__ = [
     "BACKENDS",
     "PRECISIONS",
@@ -223,7 +226,13 @@ class ExportedDetector:
                 model.reshape([1, 3, *shape])
                 config = openvino_config(self.threads, self.streams)
                 compiled = self._compiled[shape] = core.compile_model(model, "CPU", config)
-        request, out = compiled.create_infer_request(), compiled.outputs[0]
+            request, out = compiled.create_infer_request(), compiled.outputs[0]
+        with _FIRST_ARRAY:
+            # OpenVINO's bindings set up numpy on their first array, and two threads doing that
+            # at once deadlock (one holds the set-up's once-flag waiting for Python's lock, the
+            # other the lock waiting for the flag): two detector threads hung on their first
+            # frames. The first array is made here, one thread at a time.
+            request.get_input_tensor().data  # noqa: B018
         run = runs[shape] = lambda x: request.infer({0: x})[out]
         return run
 
