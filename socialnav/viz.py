@@ -12,7 +12,8 @@ Entities (``world``: the pipeline's world frame, z up):
 - ``world/scan`` (lidar points), ``world/tracks`` and ``world/memories`` (2-σ covariance
   ellipses on the floor; ``…/body``: a standing cylinder per person, labelled with its id;
   memories grey, tentative tracks yellow), ``world/goal``, ``world/costmap`` (the published
-  social cost map on the floor), ``world/path`` (the path planned with it);
+  social cost map on the floor), ``world/path`` (the path planned with it, at most every
+  ``PATH_PERIOD_S`` of the recording's time, and whenever the goal appears);
 - ``map/…``: the same moment from above in 2-D, in the cost map's cells (pixel = cell, +y up):
   ``map/cost`` (the cost map, hover for a cell's value), ``map/people`` (with ids),
   ``map/goal``, ``map/robot`` and ``map/path`` (planned with the social map), as
@@ -32,7 +33,7 @@ import numpy as np
 from calib.records import RgbdFrame
 from socialnav.pipeline import FrameResult
 
-__all__ = ["DEPTH_EVERY", "DEPTH_MODES", "DEPTH_SCALE", "RerunSink", "blueprint"]
+__all__ = ["DEPTH_EVERY", "DEPTH_MODES", "DEPTH_SCALE", "PATH_PERIOD_S", "RerunSink", "blueprint"]
 
 #: Depth is logged on every this many frames by default (the image stays shown in between).
 DEPTH_EVERY = 2
@@ -46,11 +47,16 @@ DEPTH_MODES: dict[str, tuple[int, int]] = {
 }
 #: JPEG quality of the colour image.
 JPEG_QUALITY = 80
+#: The path is planned again at most this often on the recording's clock [s]: at a planner's
+#: re-planning rate (Nav2's default behaviour tree re-plans once a second), not the camera's;
+#: each plan costs 5 ms of the CPU the pipeline shares with the viewer.
+PATH_PERIOD_S = 1.0
 #: Radius of the robot's base drawn as its footprint (TIAGo: 54 cm across) [m].
 FOOTPRINT_RADIUS = 0.27
 #: Depth colours span this range [m].
 DEPTH_RANGE_M = (0.4, 10.0)
 
+_FILE_BATCH = 30  # frames whose rows a file's sink keeps and sends as columns at once
 _FILE_FLUSH_S = 4.0  # a recording's rows are batched for this long at most [s] ...
 _FILE_FLUSH_BYTES = 4 << 20  # ... or this many bytes
 
@@ -169,6 +175,45 @@ def _box_tracks(r: FrameResult) -> list[int | None]:
     return out
 
 
+#: A row's part: an archetype, its number of instances in the row, and its fields (each a
+#: sequence of that many items).
+_Part = tuple[Any, int, dict[str, Any]]
+
+
+class _Rows:
+    """Rows kept per entity and sent as columns (rerun's ``send_columns``): an archetype built
+    for each row cost more in rerun's Python than the rest of the sink (five points: 0.34 ms a
+    row logged, 0.03 ms sent with 29 other rows). Each entity's rows must have the same parts."""
+
+    def __init__(self, rec: Any) -> None:
+        self.rec = rec
+        self.rows: dict[str, list[tuple[int, tuple[_Part, ...]]]] = {}
+
+    def add(self, entity: str, stamp_ns: int, *parts: _Part) -> None:
+        self.rows.setdefault(entity, []).append((stamp_ns, parts))
+
+    def send(self) -> None:
+        rr = _rr()
+        for entity, rows in self.rows.items():
+            stamps = np.array([stamp for stamp, _ in rows], dtype="datetime64[ns]")
+            columns = []
+            for i, (archetype, _, fields) in enumerate(rows[0][1]):
+                lengths = [parts[i][1] for _, parts in rows]
+                merged = {k: _concat([parts[i][2][k] for _, parts in rows]) for k in fields}
+                columns.extend(archetype.columns(**merged).partition(lengths))
+            self.rec.send_columns(
+                entity, indexes=[rr.TimeColumn("ros_time", timestamp=stamps)], columns=columns
+            )
+        self.rows.clear()
+
+
+def _concat(values: list[Any]) -> Any:
+    """One field's items of several rows, in order."""
+    if all(isinstance(v, np.ndarray) for v in values):
+        return np.concatenate(values)
+    return [x for v in values for x in v]
+
+
 class RerunSink:
     """Logs each ``FrameResult`` into a rerun recording saved to ``path`` (or a live viewer).
 
@@ -242,6 +287,10 @@ class RerunSink:
         self.rec.send_blueprint(blueprint())
         self._log_static()
         self.frames = 0
+        # a viewer shows each frame as it comes; a file takes rows in batches
+        self.batch = 1 if live else _FILE_BATCH
+        self.rows = _Rows(self.rec)
+        self._planned_ns: int | None = None  # when the path shown was planned (None: no goal)
 
     def _log_static(self) -> None:
         rr, rec = self.rr, self.rec
@@ -278,66 +327,95 @@ class RerunSink:
         rec.log("legend", rr.TextDocument(_LEGEND, media_type="text/markdown"), static=True)
 
     def __call__(self, r: FrameResult) -> None:
-        rr, rec = self.rr, self.rec
         stamp = r.frame.rgbd.stamp_ns
-        rec.set_time("ros_time", timestamp=np.datetime64(stamp, "ns"))
+        row = self.rows.add
+        rr = self.rr
         yaw = r.robot_yaw  # the base's heading, whichever way the head pans
-        rec.log(
+        row(
             "world/robot",
-            rr.Transform3D(
-                translation=[r.robot_xy[0], r.robot_xy[1], 0.0],
-                quaternion=[0.0, 0.0, math.sin(yaw / 2), math.cos(yaw / 2)],
+            stamp,
+            (
+                rr.Transform3D,
+                1,
+                {
+                    "translation": [[r.robot_xy[0], r.robot_xy[1], 0.0]],
+                    "quaternion": [[0.0, 0.0, math.sin(yaw / 2), math.cos(yaw / 2)]],
+                },
             ),
         )
         pose = r.world_from_camera
-        rec.log("world/camera", rr.Transform3D(translation=pose.translation, mat3x3=pose.rotation))
+        row(
+            "world/camera",
+            stamp,
+            (rr.Transform3D, 1, {"translation": [pose.translation], "mat3x3": [pose.rotation]}),
+        )
         self._log_camera(r)
         if r.frame.scan is not None and r.scan_pose is not None:
             s = r.frame.scan
             ok = s.valid
             a, d = s.angles[ok], s.ranges[ok]
             local = np.column_stack([d * np.cos(a), d * np.sin(a), np.zeros(len(d))])
-            rec.log(
+            row(
                 "world/scan",
-                rr.Points3D(r.scan_pose.apply(local), colors=(255, 60, 60), radii=0.03),
+                stamp,
+                (rr.Points3D, len(d), {"positions": r.scan_pose.apply(local)}),
+                (rr.Points3D, 1, {"colors": [(255, 60, 60)], "radii": [0.03]}),
             )
         self._log_tracks(r)
-        if r.goal_xy is not None:
-            rec.log(
-                "world/goal",
-                rr.Points3D(
-                    [[r.goal_xy[0], r.goal_xy[1], 0.05]],
-                    colors=_GOAL,
-                    radii=0.15,
-                    labels=["goal"],
-                ),
-            )
-        else:
-            rec.log("world/goal", rr.Clear(recursive=False))
+        goal = [] if r.goal_xy is None else [[r.goal_xy[0], r.goal_xy[1], 0.05]]
+        row(
+            "world/goal",
+            stamp,
+            (
+                rr.Points3D,
+                len(goal),
+                {"positions": np.reshape(goal, (-1, 3)), "labels": ["goal"] * len(goal)},
+            ),
+            (rr.Points3D, 1, {"colors": [_GOAL], "radii": [0.15]}),
+        )
         if r.costmap is not None:
             self._log_costmap(r, yaw)
         self.frames += 1
+        if self.frames % self.batch == 0:
+            self.rows.send()
 
-    def _image(self, rgbd: RgbdFrame) -> Any:
+    def _image(self, rgbd: RgbdFrame) -> bytes:
         """The colour image as JPEG: the camera's own bytes when it sent JPEG, else encoded."""
+        import cv2
+
         if rgbd.rgb_jpeg is not None:
-            return self.rr.EncodedImage(contents=rgbd.rgb_jpeg, media_type="image/jpeg")
-        return self.rr.Image(rgbd.rgb).compress(jpeg_quality=self.jpeg_quality)
+            return rgbd.rgb_jpeg
+        # OpenCV's encoder (libjpeg-turbo): half the time of rerun's own (PIL)
+        bgr = cv2.cvtColor(np.ascontiguousarray(rgbd.rgb), cv2.COLOR_RGB2BGR)
+        _, jpeg = cv2.imencode(".jpg", bgr, [cv2.IMWRITE_JPEG_QUALITY, self.jpeg_quality])
+        return jpeg.tobytes()
+
+    def _pinhole(self, k: np.ndarray, width: int, height: int) -> tuple[Any, int, dict[str, Any]]:
+        return (
+            self.rr.Pinhole,
+            1,
+            {
+                "image_from_camera": [k],
+                "resolution": [[float(width), float(height)]],
+                "camera_xyz": [self.rr.ViewCoordinates.RDF],
+                "image_plane_distance": [0.5],
+            },
+        )
 
     def _log_camera(self, r: FrameResult) -> None:
-        rr, rec = self.rr, self.rec
+        rr, row = self.rr, self.rows.add
+        stamp = r.frame.rgbd.stamp_ns
         cam = r.frame.rgbd.camera
         # the image and its pinhole in one row: one row per frame on world/camera/image
-        rec.log(
+        row(
             "world/camera/image",
-            rr.Pinhole(
-                image_from_camera=cam.K,
-                width=cam.width,
-                height=cam.height,
-                camera_xyz=rr.ViewCoordinates.RDF,
-                image_plane_distance=0.5,
+            stamp,
+            self._pinhole(np.asarray(cam.K, dtype=np.float64), cam.width, cam.height),
+            (
+                rr.EncodedImage,
+                1,
+                {"blob": [self._image(r.frame.rgbd)], "media_type": ["image/jpeg"]},
             ),
-            self._image(r.frame.rgbd),
         )
         det = r.detections
         ids = _box_tracks(r)
@@ -346,15 +424,23 @@ class RerunSink:
             _UNMATCHED if i is None else (_SEEN if by_id[i].state == "confirmed" else _TENTATIVE)
             for i in ids
         ]
-        rec.log(
+        boxes = np.asarray(det.boxes, dtype=np.float64).reshape(-1, 4)
+        row(
             "world/camera/image/boxes",
-            rr.Boxes2D(
-                array=det.boxes,
-                array_format=rr.Box2DFormat.XYXY,
-                labels=[f"{s:.2f}" if i is None else f"{i}" for i, s in zip(ids, det.scores)],
-                colors=colours or None,
-                radii=1.5,
+            stamp,
+            (
+                rr.Boxes2D,
+                len(boxes),
+                {
+                    "centers": (boxes[:, :2] + boxes[:, 2:]) / 2,
+                    "half_sizes": (boxes[:, 2:] - boxes[:, :2]) / 2,
+                    "labels": [
+                        f"{s:.2f}" if i is None else f"{i}" for i, s in zip(ids, det.scores)
+                    ],
+                    "colors": np.array(colours, np.uint8).reshape(-1, 3),
+                },
             ),
+            (rr.Boxes2D, 1, {"radii": [1.5]}),
         )
         if self.frames % self.depth_every == 0:
             s = self.depth_scale
@@ -362,26 +448,31 @@ class RerunSink:
             k = np.array(cam.K, dtype=np.float64)
             k[:2] /= s  # pixel u' of the thinned image is pixel s·u' of the full one
             mm = np.nan_to_num(depth * 1000.0, nan=0.0).clip(0, 65535).astype(np.uint16)
-            rec.log(
+            fmt = rr.components.ImageFormat(
+                width=depth.shape[1], height=depth.shape[0], channel_datatype="U16"
+            )
+            row(
                 "world/camera/depth",
-                rr.Pinhole(
-                    image_from_camera=k,
-                    width=depth.shape[1],
-                    height=depth.shape[0],
-                    camera_xyz=rr.ViewCoordinates.RDF,
-                    image_plane_distance=0.5,
-                ),
-                rr.DepthImage(
-                    mm,
-                    meter=1000.0,
-                    colormap="turbo",
-                    depth_range=(1000.0 * DEPTH_RANGE_M[0], 1000.0 * DEPTH_RANGE_M[1]),
-                    point_fill_ratio=0.3,  # in 3-D: dots, not a wall in front of everything
+                stamp,
+                self._pinhole(k, depth.shape[1], depth.shape[0]),
+                (
+                    rr.DepthImage,
+                    1,
+                    {
+                        "buffer": [mm.tobytes()],
+                        "format": [fmt],
+                        "meter": [1000.0],
+                        "colormap": ["turbo"],
+                        "depth_range": [[1000.0 * DEPTH_RANGE_M[0], 1000.0 * DEPTH_RANGE_M[1]]],
+                        # in 3-D: dots, not a wall in front of everything
+                        "point_fill_ratio": [0.3],
+                    },
                 ),
             )
 
     def _log_tracks(self, r: FrameResult) -> None:
-        rr, rec = self.rr, self.rec
+        rr, row = self.rr, self.rows.add
+        stamp = r.frame.rgbd.stamp_ns
         for name, states, colour in (
             ("world/tracks", ("confirmed", "tentative"), None),
             ("world/memories", ("memory",), _MEMORY),
@@ -393,29 +484,41 @@ class RerunSink:
                 halves.append([2 * np.sqrt(max(w[1], 1e-6)), 2 * np.sqrt(max(w[0], 1e-6)), 0.01])
                 yaw = float(np.arctan2(v[1, 1], v[0, 1]))
                 quats.append([0.0, 0.0, np.sin(yaw / 2), np.cos(yaw / 2)])
-            colours = [colour or (_SEEN if t.state == "confirmed" else _TENTATIVE) for t in ts]
-            rec.log(
+            colours = np.array(
+                [colour or (_SEEN if t.state == "confirmed" else _TENTATIVE) for t in ts], np.uint8
+            ).reshape(-1, 3)
+            xy = np.array([t.xy for t in ts], dtype=np.float64).reshape(-1, 2)
+            row(
                 name,
-                rr.Ellipsoids3D(
-                    centers=[[t.xy[0], t.xy[1], 0.02] for t in ts] or np.zeros((0, 3)),
-                    half_sizes=halves or np.zeros((0, 3)),
-                    quaternions=quats or np.zeros((0, 4)),
-                    colors=colours or None,
-                    fill_mode="solid",
+                stamp,
+                (
+                    rr.Ellipsoids3D,
+                    len(ts),
+                    {
+                        "centers": np.column_stack([xy, np.full(len(ts), 0.02)]),
+                        "half_sizes": np.reshape(halves, (-1, 3)),
+                        "quaternions": np.reshape(quats, (-1, 4)),
+                        "colors": colours,
+                    },
                 ),
+                (rr.Ellipsoids3D, 1, {"fill_mode": ["solid"]}),
             )
-            rec.log(
+            row(
                 f"{name}/body",
-                rr.Cylinders3D(
-                    centers=[[t.xy[0], t.xy[1], _PERSON_HEIGHT / 2] for t in ts]
-                    or np.zeros((0, 3)),
-                    lengths=[_PERSON_HEIGHT] * len(ts),
-                    radii=[_BODY_RADIUS] * len(ts),
-                    colors=colours or None,
-                    labels=[f"{t.id}" for t in ts],
-                    fill_mode="majorwireframe",  # see-through: the map and lidar stay visible
-                    line_radii=0.015,
+                stamp,
+                (
+                    rr.Cylinders3D,
+                    len(ts),
+                    {
+                        "centers": np.column_stack([xy, np.full(len(ts), _PERSON_HEIGHT / 2)]),
+                        "lengths": np.full(len(ts), _PERSON_HEIGHT),
+                        "radii": np.full(len(ts), _BODY_RADIUS),
+                        "colors": colours,
+                        "labels": [f"{t.id}" for t in ts],
+                    },
                 ),
+                # see-through: the map and lidar stay visible
+                (rr.Cylinders3D, 1, {"fill_mode": ["majorwireframe"], "line_radii": [0.015]}),
             )
 
     def _path(self, r: FrameResult) -> np.ndarray | None:
@@ -434,7 +537,8 @@ class RerunSink:
         return None if path is None else path + r.robot_xy
 
     def _log_costmap(self, r: FrameResult, yaw: float) -> None:
-        rr, rec = self.rr, self.rec
+        rr, row = self.rr, self.rows.add
+        stamp = r.frame.rgbd.stamp_ns
         c = r.costmap
         n_rows, n_cols = c.cost.shape
         values = c.to_occupancy_values().reshape(c.cost.shape).clip(0, 100).astype(np.uint8)
@@ -443,23 +547,24 @@ class RerunSink:
         rgba = np.empty((n_rows, n_cols, 4), np.uint8)
         rgba[..., :3] = self._colours[values[::-1]]
         rgba[..., 3] = np.where(values[::-1] < 2, 0, 220)
-        rec.log(
+        row(
             "world/costmap",
-            rr.GridMap(
-                data=rgba.tobytes(),
-                format=rr.components.ImageFormat(
-                    width=n_cols, height=n_rows, color_model="RGBA", channel_datatype="U8"
-                ),
-                cell_size=c.resolution,
-                translation=[c.origin_xy[0], c.origin_xy[1], 0.005],
+            stamp,
+            (
+                rr.GridMap,
+                1,
+                {
+                    "data": [rgba.tobytes()],
+                    "format": [
+                        rr.components.ImageFormat(
+                            width=n_cols, height=n_rows, color_model="RGBA", channel_datatype="U8"
+                        )
+                    ],
+                    "cell_size": [c.resolution],
+                    "translation": [[c.origin_xy[0], c.origin_xy[1], 0.005]],
+                },
             ),
         )
-        social = self._path(r)
-        if social is not None:
-            pts = np.column_stack([social, np.full(len(social), 0.05)])
-            rec.log("world/path", rr.LineStrips3D([pts], colors=_PATH, radii=0.04))
-        else:
-            rec.log("world/path", rr.Clear(recursive=False))
 
         # from above, in cells: u = (x - x0) / res, v = rows - (y - y0) / res (+y up)
         def cells(xy: np.ndarray) -> np.ndarray:
@@ -471,49 +576,91 @@ class RerunSink:
                 ]
             )
 
-        rec.log("map/cost", rr.SegmentationImage(values[::-1], opacity=1.0, draw_order=0.0))
-        shown = [t for t in r.tracks if t.state in ("confirmed", "memory")]
-        rec.log(
-            "map/people",
-            rr.Points2D(
-                cells(np.array([t.xy for t in shown]).reshape(-1, 2)),
-                radii=1.4,
-                colors=[_SEEN if t.state == "confirmed" else _MEMORY for t in shown] or None,
-                labels=[f"{t.id}" for t in shown],
-                draw_order=30.0,
+        row(
+            "map/cost",
+            stamp,
+            (
+                rr.SegmentationImage,
+                1,
+                {
+                    "buffer": [np.ascontiguousarray(values[::-1]).tobytes()],
+                    "format": [
+                        rr.components.ImageFormat(
+                            width=n_cols, height=n_rows, color_model="L", channel_datatype="U8"
+                        )
+                    ],
+                    "opacity": [1.0],
+                    "draw_order": [0.0],
+                },
             ),
         )
-        if r.goal_xy is not None:
-            rec.log(
-                "map/goal",
-                rr.Points2D(
-                    cells(r.goal_xy), radii=2.0, colors=_GOAL, labels=["goal"], draw_order=31.0
-                ),
-            )
-        else:
-            rec.log("map/goal", rr.Clear(recursive=False))
+        shown = [t for t in r.tracks if t.state in ("confirmed", "memory")]
+        row(
+            "map/people",
+            stamp,
+            (
+                rr.Points2D,
+                len(shown),
+                {
+                    "positions": cells(np.array([t.xy for t in shown]).reshape(-1, 2)),
+                    "colors": np.array(
+                        [_SEEN if t.state == "confirmed" else _MEMORY for t in shown], np.uint8
+                    ).reshape(-1, 3),
+                    "labels": [f"{t.id}" for t in shown],
+                },
+            ),
+            (rr.Points2D, 1, {"radii": [1.4], "draw_order": [30.0]}),
+        )
+        goal = np.zeros((0, 2)) if r.goal_xy is None else cells(r.goal_xy)
+        row(
+            "map/goal",
+            stamp,
+            (rr.Points2D, len(goal), {"positions": goal, "labels": ["goal"] * len(goal)}),
+            (rr.Points2D, 1, {"colors": [_GOAL], "radii": [2.0], "draw_order": [31.0]}),
+        )
         ring = _circle(FOOTPRINT_RADIUS * 2.5) + r.robot_xy  # drawn larger to be seen
         tip = r.robot_xy + 1.4 * np.array([math.cos(yaw), math.sin(yaw)])
-        rec.log(
+        row(
             "map/robot",
-            rr.LineStrips2D(
-                [cells(ring), cells(np.vstack([r.robot_xy, tip]))],
-                colors=_ROBOT,
-                radii=0.35,
-                labels=["robot", ""],
-                draw_order=32.0,
+            stamp,
+            (
+                rr.LineStrips2D,
+                2,
+                {
+                    "strips": [cells(ring), cells(np.vstack([r.robot_xy, tip]))],
+                    "labels": ["robot", ""],
+                },
             ),
+            (rr.LineStrips2D, 1, {"colors": [_ROBOT], "radii": [0.35], "draw_order": [32.0]}),
         )
-        if social is None:
-            rec.log("map/path", rr.Clear(recursive=False))
+        if r.goal_xy is None:
+            self._planned_ns = None  # the goal's return is planned at once
+        elif self._planned_ns is not None and 0 <= stamp - self._planned_ns < PATH_PERIOD_S * 1e9:
+            return  # the path planned last stays shown
         else:
-            rec.log(
-                "map/path",
-                rr.LineStrips2D([cells(social)], colors=_PATH, radii=0.45, draw_order=20.0),
-            )
+            self._planned_ns = stamp
+        social = self._path(r)
+        strips = [] if social is None else [social]
+        row(
+            "world/path",
+            stamp,
+            (
+                rr.LineStrips3D,
+                len(strips),
+                {"strips": [np.column_stack([p, np.full(len(p), 0.05)]) for p in strips]},
+            ),
+            (rr.LineStrips3D, 1, {"colors": [_PATH], "radii": [0.04]}),
+        )
+        row(
+            "map/path",
+            stamp,
+            (rr.LineStrips2D, len(strips), {"strips": [cells(p) for p in strips]}),
+            (rr.LineStrips2D, 1, {"colors": [_PATH], "radii": [0.45], "draw_order": [20.0]}),
+        )
 
     def close(self) -> None:
-        """Flush and move the recording into place."""
+        """Send the rows kept, flush and move the recording into place."""
+        self.rows.send()
         self.rec.flush()
         if self.path is not None:
             self.rec.disconnect()

@@ -15,7 +15,7 @@ from perception.detector import Detections
 from perception.localize import LocalizeConfig
 from socialnav.config import Config
 from socialnav.pipeline import FrameResult, replay_recording
-from socialnav.viz import DEPTH_EVERY, DEPTH_SCALE, RerunSink, blueprint
+from socialnav.viz import DEPTH_EVERY, DEPTH_SCALE, PATH_PERIOD_S, RerunSink, blueprint
 from tests.bags.conftest import write_recording
 from tests.socialnav.test_replay import OnePerson
 from tracking.tracker import Track
@@ -262,6 +262,23 @@ def test_without_a_goal_or_map_nothing_stale_is_left(tmp_path):
     # the goal and the path of frame 0 are cleared at frame 1
     assert [bool(r.get("Points3D:positions")) for r in got["/world/goal"]] == [True, False]
     assert [bool(r.get("LineStrips2D:strips")) for r in got["/map/path"]] == [True, False]
+
+
+def test_the_path_is_planned_at_a_planners_rate_and_at_once_when_the_goal_returns(tmp_path):
+    rrd = tmp_path / "r.rrd"
+    sink = RerunSink(rrd)
+    goals = [(4.0, 2.0)] * 12 + [None] + [(4.0, 2.0)] * 2  # frames 0.1 s apart
+    for k, goal in enumerate(goals):
+        sink(_result(k, goal=goal))
+    sink.close()
+    rows = _read(rrd)["/map/path"]
+    step = SEC // 10
+    planned = [(r["ros_time"] - 5 * SEC) // step for r in rows]
+    period = round(PATH_PERIOD_S * 10)
+    # every PATH_PERIOD_S, cleared with the goal, planned again on the goal's first frame back
+    assert planned == [0, period, 12, 13]
+    assert [bool(r["LineStrips2D:strips"]) for r in rows] == [True, True, False, True]
+    assert len(_read(rrd)["/map/cost"]) >= len(goals)  # the map itself on every frame
 
 
 def test_blueprint_answers_what_where_whom():
