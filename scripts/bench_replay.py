@@ -1,7 +1,7 @@
 """The whole pipeline on the sample recording: does the robot join the queue at its end, how fast,
 and does memory stay flat?
 
-    .venv/bin/python scripts/bench_replay.py [--bag DIR] [--repeat 10] [--baseline-frames 60]
+    .venv/bin/python scripts/bench_replay.py [--bag DIR] [--repeat 10] [--baseline-frames N]
 
 1. **Queue joining**: from the first frame where every queued person is tracked (seen or
    remembered), each processed frame's cost map is planned on from the robot to the goal and the
@@ -9,7 +9,7 @@ and does memory stay flat?
 2. **Throughput**: processed frames per second with detection on every frame (by default at 640
    every ``FULL_EVERY`` frames and at 320 between; ``--full-every 1``: always 640), against a
    baseline pipeline that calls ultralytics' PyTorch predict at 640 on every frame (same run,
-   same frames).
+   the whole recording, about 40 s; ``--baseline-frames N``: its first N frames, for both).
 3. **Memory**: the sample replayed ``--repeat`` times in one process; peak RSS after each.
 """
 
@@ -88,7 +88,9 @@ def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--bag", type=Path, help="sample recording (default: the demo's cached one)")
     p.add_argument("--repeat", type=int, default=10, help="replays for the memory check")
-    p.add_argument("--baseline-frames", type=int, default=60, help="frames for the baseline")
+    p.add_argument(
+        "--baseline-frames", type=int, help="frames for the baseline (default: the recording)"
+    )
     p.add_argument("--imgsz", type=int, default=640, help="detector image size")
     p.add_argument("--fast-imgsz", type=int, default=320, help="image size between full ones")
     p.add_argument(
@@ -151,16 +153,20 @@ def main() -> None:
                 " ms a frame, in its own thread)"
             )
         n = args.baseline_frames
-        fast = replay_recording(
-            [bag], Path(tmp) / "fast", detector, model, progress=False, max_frames=n
-        )
+        if n is None:
+            fast, what = s, "the whole recording"
+        else:
+            fast = replay_recording(
+                [bag], Path(tmp) / "fast", detector, model, progress=False, max_frames=n
+            )
+            what = f"first {n} frames"
         baseline = Baseline()
         replay_recording([bag], Path(tmp) / "bw", baseline, model, progress=False, max_frames=4)
         base = replay_recording(
             [bag], Path(tmp) / "base", baseline, model, progress=False, max_frames=n
         )
         print(
-            f"first {n} frames: ours {fast['fps']} frames/s, baseline (ultralytics PyTorch "
+            f"{what}: ours {fast['fps']} frames/s, baseline (ultralytics PyTorch "
             f"predict) {base['fps']} frames/s: {fast['fps'] / base['fps']:.2f}×"
         )
         peaks = []
