@@ -230,8 +230,9 @@ def _cmd_replay(args: argparse.Namespace) -> int:
         raise UserError(str(err)) from err
     except Exception as err:
         from socialnav.cluster import ClusterError
+        from socialnav.provenance import ForeignSummaryError
 
-        if isinstance(err, ClusterError):
+        if isinstance(err, (ClusterError, ForeignSummaryError)):
             raise UserError(str(err)) from err
         raise
     return 0 if all(r["status"] != "failed" for r in rows) else 2

@@ -133,6 +133,15 @@ def _connect(address: str | None) -> Any:
             raise ClusterError(msg) from err
     try:
         ray.init(address=target, log_to_driver=False, logging_level=logging.ERROR)
+    except ray.exceptions.AuthenticationError as err:
+        said = str(err).split(". ")[0]  # Ray's first sentence: what is wrong with the token
+        msg = (
+            f"--ray {target}: the cluster refused this machine's authentication ({said}): copy "
+            "the token `ray get-auth-token` prints on the head to ~/.ray/auth_token here (or to "
+            "a file named by RAY_AUTH_TOKEN_PATH); only on a private network may every node "
+            "and this machine run with RAY_AUTH_MODE=disabled instead"
+        )
+        raise ClusterError(msg) from err
     except (ConnectionError, RuntimeError, ValueError) as err:
         msg = (
             f"--ray {target}: no Ray cluster there ({str(err).splitlines()[0]}); start one with "
@@ -234,7 +243,8 @@ def _run(
                     _unpack(archive, job, rerun, summary)
                 summary["written_by"] = "worker" if shared else "driver"
             except ray.exceptions.RayActorError as err:
-                summary = {"recording": [str(p) for p in job.found.parts], "error": _line(err)}
+                error = f"its Ray actor died while replaying it ({_line(err)})"
+                summary = {"recording": [str(p) for p in job.found.parts], "error": error}
                 actor = remote.remote(cfg, threads)  # the actor died: a fresh one goes on
             except (ray.exceptions.RayError, OSError) as err:
                 summary = {"recording": [str(p) for p in job.found.parts], "error": _line(err)}

@@ -667,6 +667,9 @@ def replay_recording(
     name = paths[0].name
     t_start = time.perf_counter()
     try:
+        from socialnav.provenance import provenance
+
+        made_from = provenance(cfg, paths)  # before reading: a change while it runs shows
         calibration = calibration_file(cfg)
         camera = calibration.camera if calibration is not None else None
         with Recording(
@@ -709,6 +712,7 @@ def replay_recording(
             **({"recovered": rec.recovery.as_dict()} if rec.recovery else {}),
             **proc.summary(skipped, time.perf_counter() - t_start),
             "duration_s": None if duration is None else round(duration, 3),
+            "provenance": made_from,
         }
         (tmp / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
     except BaseException:

@@ -5,9 +5,12 @@ Each PATH is a recording (a ROS 1 ``.bag`` file, a ROS 2 bag folder, a ROS 1 rec
 for recordings. Outputs mirror the input tree under ``--out``: one recording given alone writes
 into ``--out`` itself; a folder's recordings go to ``OUT/<path inside the folder>/``; with several
 PATHs each goes under its own name. A recording whose outputs are complete (its ``summary.json``
-is there; outputs are published atomically) is skipped on a re-run unless ``force``. One that
-fails does not stop the others; at the end a table on the terminal and ``OUT/index.json`` list
-every recording with its status.
+is there; outputs are published atomically) and were made from the same input files,
+configuration and weights (``socialnav.provenance``) is skipped on a re-run unless ``force``;
+one made otherwise is replayed again and the table says why; a ``summary.json`` socialnav did
+not write stops the run before any work. One that fails, or whose worker process dies, does not
+stop the others; at the end a table on the terminal and ``OUT/index.json`` list every recording
+with its status.
 """
 
 from __future__ import annotations
@@ -17,16 +20,17 @@ import multiprocessing
 import re
 import sys
 from collections.abc import Callable, Iterable, Iterator, Sequence
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 from bags.errors import BagError
 from socialnav.config import Config
+from socialnav.provenance import change, provenance, read_summary
 
 __all__ = [
     "Found",
+    "LocalRunner",
     "ReplayWorker",
     "find_recordings",
     "format_summary",
@@ -232,17 +236,24 @@ class ReplayWorker:
         return summary
 
 
-_WORKER: ReplayWorker | None = None
+def _serve(conn: Any, cfg: Config, cpus: int) -> None:
+    """A worker process: replays the jobs it is sent until it is sent None."""
+    worker = ReplayWorker(cfg, cpus=cpus)
+    while (job := conn.recv()) is not None:
+        conn.send(worker.replay(job))
 
 
-def _init_process(cfg: Config, cpus: int) -> None:
-    global _WORKER
-    _WORKER = ReplayWorker(cfg, cpus=cpus)
+def _death(code: int | None) -> str:
+    """Why a worker process ended, in words."""
+    import signal
 
-
-def _in_process(job: _Job) -> dict[str, Any]:
-    assert _WORKER is not None
-    return _WORKER.replay(job)
+    if code is not None and code < 0:
+        try:
+            name = signal.Signals(-code).name
+        except ValueError:
+            name = f"signal {-code}"
+        return f"the worker process died ({name}) while replaying it"
+    return f"the worker process died (exit status {code}) while replaying it"
 
 
 # --------------------------------------------------------------------------- the table
@@ -286,6 +297,8 @@ def format_table(rows: Sequence[dict[str, Any]]) -> str:
     for r in rows:
         dur = r.get("duration_s")
         status = r["status"]
+        if "redone" in r:
+            status = f"{status} (redone: {r['redone']})"
         if "error" in r:
             status = f"failed: {r['error']}"
         elif "recovered" in r:
@@ -343,27 +356,79 @@ def format_summary(s: dict[str, Any]) -> str:
 Runner = Callable[[list[_Job], Config], Iterable[tuple[_Job, dict[str, Any]]]]
 
 
-def _run_local(jobs: int) -> Runner:
-    def run(work: list[_Job], cfg: Config) -> Iterable[tuple[_Job, dict[str, Any]]]:
-        if jobs > 1 and len(work) > 1:
-            # spawned, not forked: a child forked while one of this process's threads (torch's,
-            # tqdm's) held a lock can wait for it forever (it did, tracing the network)
-            from hw import cpu_info
+class LocalRunner:
+    """Runs the jobs here: in this process (``jobs`` 1), or in ``jobs`` worker processes, each
+    with its share of the CPUs and a detector and model loaded once. A worker that dies (a
+    crash in a decoder, out of memory, killed from outside) fails the recording it had, and a
+    fresh one takes its place for the others.
 
-            ctx = multiprocessing.get_context("spawn")
-            cpus = max(1, cpu_info().cpus // jobs)  # the machine's CPUs shared out
-            with ProcessPoolExecutor(
-                jobs, mp_context=ctx, initializer=_init_process, initargs=(cfg, cpus)
-            ) as pool:
-                futures = {pool.submit(_in_process, j): j for j in work}
-                for fut in as_completed(futures):
-                    yield futures[fut], fut.result()
-        else:
+    Attributes:
+        pids: the worker process replaying each recording now (by ``Found.name``).
+    """
+
+    def __init__(self, jobs: int = 1) -> None:
+        self.jobs = jobs
+        self.pids: dict[str, int] = {}
+
+    def __call__(self, work: list[_Job], cfg: Config) -> Iterator[tuple[_Job, dict[str, Any]]]:
+        if self.jobs <= 1 or len(work) <= 1:
             worker = ReplayWorker(cfg, progress=True, quiet=False)
             for j in work:
                 yield j, worker.replay(j)
+            return
+        yield from self._pool(work, cfg)
 
-    return run
+    def _pool(self, work: list[_Job], cfg: Config) -> Iterator[tuple[_Job, dict[str, Any]]]:
+        from multiprocessing.connection import wait
+
+        from hw import cpu_info
+
+        # spawned, not forked: a child forked while one of this process's threads (torch's,
+        # tqdm's) held a lock can wait for it forever (it did, tracing the network)
+        ctx = multiprocessing.get_context("spawn")
+        cpus = max(1, cpu_info().cpus // self.jobs)  # the machine's CPUs shared out
+        todo = list(reversed(work))
+        busy: dict[Any, tuple[Any, _Job]] = {}  # connection → (process, job)
+
+        def start() -> None:
+            here, there = ctx.Pipe()
+            proc = ctx.Process(target=_serve, args=(there, cfg, cpus), daemon=True)
+            proc.start()
+            there.close()
+            give(proc, here)
+
+        def give(proc: Any, conn: Any) -> None:
+            if not todo:
+                conn.send(None)
+                proc.join()
+                return
+            job = todo.pop()
+            conn.send(job)
+            busy[conn] = (proc, job)
+            self.pids[job.found.name] = proc.pid
+
+        try:
+            for _ in range(min(self.jobs, len(work))):
+                start()
+            while busy:
+                for conn in wait(list(busy)):
+                    proc, job = busy.pop(conn)
+                    self.pids.pop(job.found.name, None)
+                    try:
+                        summary = conn.recv()
+                    except (EOFError, OSError):  # it died: its end of the pipe closed
+                        proc.join()
+                        error = _death(proc.exitcode)
+                        yield job, {"recording": [str(p) for p in job.found.parts], "error": error}
+                        if todo:
+                            start()
+                        continue
+                    yield job, summary
+                    give(proc, conn)
+        finally:
+            for proc, _ in busy.values():
+                proc.kill()
+                proc.join()
 
 
 def run_replays(
@@ -393,13 +458,18 @@ def run_replays(
     several = len(found) > 1 or found[0].rel != Path(".")
     rows: dict[Path, dict[str, Any]] = {}
     work: list[_Job] = []
+    redo: dict[Path, str] = {}
     for f in found:
         dest = out / f.rel
         done = dest / "summary.json"
         if not force and done.is_file():
-            rows[f.rel] = _row(f, dest, json.loads(done.read_text()), "done before")
-        else:
-            work.append(_Job(f, dest, force, several))
+            summary = read_summary(done)  # ForeignSummaryError: said before any work
+            why = change(summary, provenance(cfg, f.parts))
+            if why is None:
+                rows[f.rel] = _row(f, dest, summary, "done before")
+                continue
+            redo[f.rel] = why
+        work.append(_Job(f, dest, force or f.rel in redo, several))
     if several:
         out.mkdir(parents=True, exist_ok=True)
     total_frames = 0
@@ -411,12 +481,16 @@ def run_replays(
         disable=not progress or not several,
         position=0,
     )
-    run = runner or _run_local(jobs)
+    run = runner or LocalRunner(jobs)
     for job, summary in run(work, cfg):
         rows[job.found.rel] = _row(job.found, job.out, summary, _status(summary))
+        if job.found.rel in redo:
+            rows[job.found.rel]["redone"] = redo[job.found.rel]
         if "error" not in summary:
             total_frames += summary["frames"]["processed"]
             if not several:
+                if job.found.rel in redo:
+                    print(f"{job.found.name}: replayed again: {redo[job.found.rel]}")
                 print(format_summary(summary))
         bar.update(1)
         bar.set_postfix(frames=total_frames, failed=sum("error" in r for r in rows.values()))

@@ -148,10 +148,13 @@ RAY_ENV = {**os.environ, "RAY_USAGE_STATS_ENABLED": "0", "RAY_AUTH_MODE": "disab
 
 
 @contextmanager
-def ray_head(port: int, temp: Path, cpus: int = 2) -> Iterator[subprocess.Popen]:
+def ray_head(
+    port: int, temp: Path, cpus: int = 2, env: dict[str, str] | None = None
+) -> Iterator[subprocess.Popen]:
     """A one-node Ray cluster (``ray start --head --block``) on 127.0.0.1:``port`` in a network
     namespace of its own, ready when entered; ended by the process group of that process (it
-    holds every Ray process). ``temp`` must be a short path (Ray's socket paths are limited).
+    holds every Ray process). ``temp`` must be a short path (Ray's socket paths are limited);
+    ``env``: its environment (default ``RAY_ENV``: no token authentication).
 
     Raises:
         RuntimeError: Ray did not start within two minutes (with the end of its log).
@@ -169,19 +172,20 @@ def ray_head(port: int, temp: Path, cpus: int = 2) -> Iterator[subprocess.Popen]
         "--disable-usage-stats",
         f"--temp-dir={temp}",
     ]
+    env = RAY_ENV if env is None else env
     log_path = Path(temp) / "head.log"
     with open(log_path, "w") as log:
         head = subprocess.Popen(
             in_private_network(cmd),
             stdout=log,
             stderr=subprocess.STDOUT,
-            env=RAY_ENV,
+            env=env,
             start_new_session=True,
         )
         try:
             probe = in_network_of(head.pid, [str(ray), "status", f"--address=127.0.0.1:{port}"])
             deadline = time.monotonic() + 120
-            while subprocess.run(probe, capture_output=True, env=RAY_ENV).returncode != 0:
+            while subprocess.run(probe, capture_output=True, env=env).returncode != 0:
                 if head.poll() is not None or time.monotonic() > deadline:
                     msg = "ray start failed: " + log_path.read_text()[-2000:]
                     raise RuntimeError(msg)

@@ -179,3 +179,129 @@ def test_ray_missing_or_no_cluster_is_one_line(tmp_path, recordings, monkeypatch
     assert main(["replay", str(recordings / "a"), "--out", str(tmp_path / "o"), "--ray"]) == 2
     err = capsys.readouterr().err
     assert "--ray needs Ray, which is not installed: pip install 'socialnav[cluster]'" in err
+
+
+# --------------------------------------------------------------------------- the same answer
+
+
+def test_on_ray_with_any_number_of_actors_a_recording_gives_its_local_outputs(
+    tmp_path, collection, replay_outputs, head
+):
+    from socialnav.config import Config
+    from socialnav.replay import find_recordings, run_replays
+
+    found = find_recordings([collection])
+    alone = {}
+    for f in found:
+        run_replays(list(f.parts), tmp_path / "alone" / f.name, Config(precision="fp32"))
+        alone[f.name] = replay_outputs(tmp_path / "alone" / f.name)
+    for actors in (1, 2):
+        out = tmp_path / f"ray{actors}"
+        args = [str(collection), "--out", str(out), "--jobs", str(actors), "--precision", "fp32"]
+        run = _replay_on(head, args)
+        assert run.returncode == 0, run.stdout[-3000:] + run.stderr[-3000:]
+        for f in found:
+            assert replay_outputs(out / f.name) == alone[f.name], (actors, f.name)
+
+
+def _actor_replaying() -> int | None:
+    """The process id of a Ray actor replaying a recording now (Ray titles its processes)."""
+    for proc in Path("/proc").iterdir():
+        if proc.name.isdigit():
+            try:
+                cmd = (proc / "cmdline").read_bytes()
+            except OSError:
+                continue
+            if cmd.startswith(b"ray::_Actor.replay_in_place"):
+                return int(proc.name)
+    return None
+
+
+def test_a_killed_actor_fails_its_recording_alone_and_a_rerun_redoes_only_it(
+    tmp_path, collection, sprites, head
+):
+    import os
+    import signal
+    import threading
+    import time
+
+    from bags.sample import write_sample
+
+    root = tmp_path / "recs"
+    shutil.copytree(collection / "site", root)
+    write_sample(root / "long", sprites, seed=3, duration=6.0, progress=False)
+    out = tmp_path / "out"
+    killed: list[int] = []
+
+    def kill_mid_recording() -> None:
+        stage = out / ".long.partial" / "long" / "tracks.jsonl"  # being written
+        deadline = time.monotonic() + 300
+        while time.monotonic() < deadline and not killed:
+            pid = _actor_replaying()
+            if pid is not None and stage.is_file():
+                os.kill(pid, signal.SIGKILL)
+                killed.append(pid)
+            time.sleep(0.05)
+
+    killer = threading.Thread(target=kill_mid_recording)
+    killer.start()
+    run = _replay_on(head, [str(root), "--out", str(out), "--jobs", "1"])  # one actor at a time
+    killer.join()
+    said = run.stdout[-3000:] + run.stderr[-3000:]
+    assert killed and run.returncode == 2, said
+    by = {r["recording"]: r for r in json.loads((out / "index.json").read_text())}
+    assert by["long"]["status"] == "failed", said
+    assert by["long"]["error"].startswith("its Ray actor died while replaying it"), said
+    assert by["b.bag"]["status"] == by["plain"]["status"] == "ok"  # a fresh actor went on
+    assert not (out / "long").exists()
+    again = _replay_on(head, [str(root), "--out", str(out), "--jobs", "2"])
+    assert again.returncode == 0, again.stdout[-3000:] + again.stderr[-3000:]
+    index = json.loads((out / "index.json").read_text())
+    assert {r["recording"]: r["status"] for r in index} == {
+        "b.bag": "done before",
+        "long": "ok",
+        "plain": "done before",
+    }
+
+
+def test_a_cluster_with_token_authentication_needs_the_token_and_says_so(tmp_path, recordings):
+    if not private_network_works():
+        pytest.skip("no private network namespace (unshare -n) here")
+    temp = Path(tempfile.mkdtemp(prefix="/tmp/sn-ray-"))
+    token = temp / "token"
+    token.write_text("0123456789abcdef0123456789abcdef\n")  # `ray get-auth-token --generate`
+    env = {**RAY_ENV, "RAY_AUTH_MODE": "token", "RAY_AUTH_TOKEN_PATH": str(token)}
+    try:
+        with ray_head(PORT + 1, temp, env=env) as proc:
+            cli = [str(BIN / "socialnav"), "replay", str(recordings / "a"), "--ray"]
+            cli.append(f"127.0.0.1:{PORT + 1}")
+            for why, without in (
+                ("this machine has no token", {"RAY_AUTH_TOKEN_PATH": str(temp / "none")}),
+                ("authentication disabled here", {"RAY_AUTH_MODE": "disabled"}),
+            ):
+                run = subprocess.run(
+                    in_network_of(proc.pid, [*cli, "--out", str(tmp_path / "no")]),
+                    capture_output=True,
+                    text=True,
+                    env={**env, **without},
+                    timeout=300,
+                )
+                assert run.returncode == 2, (why, run.stderr[-3000:])
+                (line,) = [x for x in run.stderr.splitlines() if x.startswith("socialnav: error")]
+                assert "the cluster refused this machine's authentication" in line, why
+                assert "ray get-auth-token" in line and "RAY_AUTH_MODE=disabled" in line, why
+                assert "Traceback" not in run.stderr and not (tmp_path / "no").exists()
+            # the head's token here: it runs
+            run = subprocess.run(
+                in_network_of(proc.pid, [*cli, "--out", str(tmp_path / "yes")]),
+                capture_output=True,
+                text=True,
+                env=env,
+                timeout=600,
+            )
+            assert run.returncode == 0, run.stderr[-3000:]
+            assert json.loads((tmp_path / "yes" / "summary.json").read_text())["frames"]["read"]
+    except RuntimeError as err:
+        pytest.fail(str(err))
+    finally:
+        shutil.rmtree(temp, ignore_errors=True)
