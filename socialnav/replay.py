@@ -379,7 +379,7 @@ class LocalRunner:
         yield from self._pool(work, cfg)
 
     def _pool(self, work: list[_Job], cfg: Config) -> Iterator[tuple[_Job, dict[str, Any]]]:
-        from multiprocessing.connection import wait
+        from multiprocessing.connection import Connection, wait
 
         from hw import cpu_info
 
@@ -388,7 +388,7 @@ class LocalRunner:
         ctx = multiprocessing.get_context("spawn")
         cpus = max(1, cpu_info().cpus // self.jobs)  # the machine's CPUs shared out
         todo = list(reversed(work))
-        busy: dict[Any, tuple[Any, _Job]] = {}  # connection → (process, job)
+        busy: dict[Connection, tuple[Any, _Job]] = {}  # connection → (process, job)
 
         def start() -> None:
             here, there = ctx.Pipe()
@@ -407,15 +407,20 @@ class LocalRunner:
             busy[conn] = (proc, job)
             self.pids[job.found.name] = proc.pid
 
+        def busy_conn(ready: object) -> Connection:
+            assert isinstance(ready, Connection)  # wait() was given connections only
+            return ready
+
         try:
             for _ in range(min(self.jobs, len(work))):
                 start()
             while busy:
-                for conn in wait(list(busy)):
+                for ready in wait(list(busy)):
+                    conn = busy_conn(ready)
                     proc, job = busy.pop(conn)
                     self.pids.pop(job.found.name, None)
                     try:
-                        summary = conn.recv()
+                        summary: dict[str, Any] = conn.recv()
                     except (EOFError, OSError):  # it died: its end of the pipe closed
                         proc.join()
                         error = _death(proc.exitcode)
