@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test lint eval bench clean ros1 ros2
+.PHONY: demo test check lint eval bench clean ros1 ros2
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PY) -m venv $(VENV)
@@ -20,6 +20,11 @@ demo: $(STAMP)
 
 test: $(STAMP) lint ros1 ros2
 	$(BIN)/pytest -q
+
+# the fast lane while working: lint and the tests without middleware, rendered recordings,
+# detector exports or training (tests/conftest.py marks those `heavy`); `make test` runs all
+check: $(STAMP) lint
+	$(BIN)/pytest -q -m "not heavy and not slow"
 
 # Debian's ROS 1 packages: the original rosbag reader checks that our ROS 1 bags open in ROS 1,
 # and a real master (rosmaster) with rospy runs the live node's end-to-end test; those tests are

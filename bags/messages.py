@@ -105,13 +105,6 @@ class MessageFactory:
             data=self._array(data),
         )
 
-    def compressed_image(self, ns: int, frame_id: str, payload: bytes, fmt: str) -> Any:
-        return self._t["sensor_msgs/msg/CompressedImage"](
-            header=self.header(ns, frame_id),
-            format=fmt,
-            data=self._array(np.frombuffer(payload, dtype=np.uint8)),
-        )
-
     def camera_info(self, ns: int, cam: CameraModel) -> Any:
         P = np.zeros((3, 4))
         P[:, :3] = cam.K

@@ -321,6 +321,10 @@ class Recording:
             self._reader.open()
         except Exception as err:  # rosbags raises several unrelated types for unreadable input
             self._reader = None
+            from bags.recover import is_damage
+
+            if not is_damage(err):
+                raise  # a bug, not a damaged recording
             self._recover(err, scan=False)
         available = {c.topic: c.msgtype for c in self._reader.connections}
         required = _REQUIRED if self.require_camera else ()
@@ -382,6 +386,10 @@ class Recording:
             except StopIteration:
                 return
             except Exception as err:  # a damaged chunk mid-file
+                from bags.recover import is_damage
+
+                if not is_damage(err):
+                    raise  # a bug, not a damaged recording
                 if self._scanned:  # the rebuilt index failed too: stop with a clear error
                     msg = f"{self._where} is damaged after {t / 1e9:.3f} s: {err}"
                     raise BagError(msg) from err

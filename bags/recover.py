@@ -71,7 +71,7 @@ from rosbags.typesys.msg import normalize_msgtype
 
 from bags.errors import BagError
 
-__all__ = ["NothingRecoveredError", "RecoveredWarning", "Recovery", "open_recovered"]
+__all__ = ["NothingRecoveredError", "RecoveredWarning", "Recovery", "is_damage", "open_recovered"]
 
 _MAX = 2**63 - 1
 # what a damaged record or chunk raises while it is parsed or decompressed
@@ -88,6 +88,26 @@ DAMAGE = (
     AssertionError,  # rosbags checks some record layouts with assert
     MemoryError,
 )
+
+
+_OURS = Path(__file__).resolve().parents[1]  # the repository's packages
+_PARSERS = (Path(__file__).resolve(),)  # our own record parsers, fed damaged bytes
+
+
+def is_damage(err: BaseException) -> bool:
+    """Whether ``err`` means damaged input: raised inside a reader (rosbags, mcap, a
+    decompressor: whatever they raise), or one of ``DAMAGE`` raised by our record parsers here,
+    fed the damaged bytes; raised anywhere else in our code it is a bug to show, not a recording
+    to recover."""
+    tb, last = err.__traceback__, None
+    while tb is not None:
+        last, tb = tb, tb.tb_next
+    if last is None:
+        return isinstance(err, DAMAGE)
+    where = Path(last.tb_frame.f_code.co_filename).resolve()
+    if _OURS not in where.parents or "site-packages" in where.parts:
+        return isinstance(err, Exception)  # a library's: its unreadable input
+    return where in _PARSERS and isinstance(err, DAMAGE)
 
 
 class NothingRecoveredError(BagError):
@@ -644,6 +664,8 @@ def open_recovered(
     try:
         reader.open()
     except Exception as err:  # rosbags' several error types for unreadable input
+        if not is_damage(err):
+            raise
         raise BagError(_short(err)) from err
     reports = [getattr(s, "report", None) or _sqlite_report(s) for s in storages]
     for f, rep in zip(files, reports):

@@ -49,13 +49,24 @@ class OutputBag:
         path: the bag folder to create.
         force: replace an existing ``path`` (only once the new bag is complete).
         inputs: recordings being read; writing into one of them is refused.
+        costmap_topic, people_topic: the topics of the cost maps and their people (the live
+            node's ``costmap_topic``, ``people_topic``).
 
     Raises:
         BagError: ``path`` exists without ``force``, or lies inside an input.
     """
 
-    def __init__(self, path: Path, *, force: bool = False, inputs: tuple[Path, ...] = ()) -> None:
+    def __init__(
+        self,
+        path: Path,
+        *,
+        force: bool = False,
+        inputs: tuple[Path, ...] = (),
+        costmap_topic: str = COSTMAP_TOPIC,
+        people_topic: str = PEOPLE_TOPIC,
+    ) -> None:
         self.path = Path(path)
+        self.costmap_topic, self.people_topic = costmap_topic, people_topic
         self.force = force
         target = self.path.resolve()
         for src in inputs:
@@ -71,7 +82,7 @@ class OutputBag:
         self._writer: Any = None
         self._conns: dict[str, Any] = {}
         self._factory = MessageFactory(typestore_for(ros1=False), ros1=False)
-        self.counts = {COSTMAP_TOPIC: 0, PEOPLE_TOPIC: 0}
+        self.counts = {costmap_topic: 0, people_topic: 0}
 
     def __enter__(self) -> OutputBag:
         from rosbags.rosbag2 import StoragePlugin, Writer
@@ -96,11 +107,11 @@ class OutputBag:
         """One nav_msgs/OccupancyGrid: ``values`` int8 (n × n) row-major, 0..100."""
         n = math.isqrt(values.size)
         msg = self._factory.occupancy_grid(ns, frame_id, origin_xy, resolution, values, n)
-        self._write(COSTMAP_TOPIC, ns, msg)
+        self._write(self.costmap_topic, ns, msg)
 
     def write_people(self, ns: int, frame_id: str, xy: np.ndarray) -> None:
         """One geometry_msgs/PoseArray of people positions (n, 2) [m] on the floor."""
-        self._write(PEOPLE_TOPIC, ns, self._factory.pose_array(ns, frame_id, xy))
+        self._write(self.people_topic, ns, self._factory.pose_array(ns, frame_id, xy))
 
     def __exit__(self, exc_type: object, *exc: object) -> None:
         self._writer.close()

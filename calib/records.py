@@ -1,4 +1,4 @@
-"""Records at the boundaries bags → perception → tracking (see DESIGN.md).
+"""Records at the boundaries bags → perception → tracking (docs/architecture.md).
 
 They live in ``calib`` because every stage may import it and nothing else they share.
 """

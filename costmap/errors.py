@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-__all__ = ["CostmapError", "GridError", "ModelError", "SceneError"]
+__all__ = ["CostmapError", "GridError", "ModelError", "SceneError", "TrainingError"]
 
 
 class CostmapError(Exception):
@@ -15,6 +15,10 @@ class GridError(CostmapError):
 
 class SceneError(CostmapError):
     """A scene (people and goal) is malformed or cannot be generated."""
+
+
+class TrainingError(CostmapError, ValueError):
+    """A training option or run state is wrong (a ValueError too, as before it had a class)."""
 
 
 class ModelError(CostmapError):

@@ -66,12 +66,6 @@ class GridSpec:
         r, c = self.world_to_cell(xy, center_xy)
         return (r >= 0) & (r < self.size) & (c >= 0) & (c < self.size)
 
-    def cell_centers(self) -> tuple[np.ndarray, np.ndarray]:
-        """X and Y (size, size) of every cell centre in the grid frame (robot at 0, 0) [m]."""
-        a = -self.extent / 2.0 + (np.arange(self.size) + 0.5) * self.resolution
-        X, Y = np.meshgrid(a, a)  # X varies along columns, Y along rows
-        return X, Y
-
 
 GRID = GridSpec()
 

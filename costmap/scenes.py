@@ -688,8 +688,9 @@ def generate_test_set(name: str, n: int | None = None, seed: int | None = None) 
     return [sample_scene(rng, params) for _ in range(count if n is None else n)]
 
 
-# The shipped weights' mixture: the test families with wider ranges and distractors (passers-by
-# 2.5 m clear, curved queues drifting at most 1.2 m at their tail).
+# The paper's mixture (``--mixture paper``; the weights before the limits'): the test families with
+# wider ranges and distractors (passers-by 2.5 m clear, curved queues drifting at most 1.2 m at
+# their tail).
 _PAPER: tuple[tuple[float, SceneParams], ...] = (
     (
         0.22,

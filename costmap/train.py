@@ -30,6 +30,7 @@ from torch import distributed as dist
 from torch.nn import functional as F
 from torch.nn.parallel import DistributedDataParallel
 
+from costmap.errors import TrainingError
 from costmap.grid import GRID, INPUT_CHANNELS, GridSpec, rasterize
 from costmap.model import save_weights
 from costmap.nets import build, count_parameters
@@ -129,16 +130,16 @@ class TrainConfig:
     def __post_init__(self) -> None:
         if self.precision not in PRECISIONS:
             msg = f"precision must be one of {', '.join(PRECISIONS)}, got {self.precision!r}"
-            raise ValueError(msg)
+            raise TrainingError(msg)
         if self.workers < 0:
             msg = f"workers must be ≥ 0 (0 generates in the training process), got {self.workers}"
-            raise ValueError(msg)
+            raise TrainingError(msg)
         if self.mixture not in MIXTURES:
             msg = f"unknown mixture {self.mixture!r}; choose one of {', '.join(MIXTURES)}"
-            raise ValueError(msg)
+            raise TrainingError(msg)
         if self.minutes is not None and not self.minutes > 0:
             msg = f"minutes must be positive (a training budget), got {self.minutes}"
-            raise ValueError(msg)
+            raise TrainingError(msg)
 
     @property
     def steps_per_epoch(self) -> int:
@@ -393,7 +394,7 @@ def _device(device: str | torch.device | None, local_rank: int) -> torch.device:
     if dev.type == "cuda":
         if not torch.cuda.is_available():
             msg = f"device {device!r}: no CUDA device is available; train on 'cpu' (--device cpu)"
-            raise ValueError(msg)
+            raise TrainingError(msg)
         if dev.index is None:
             dev = torch.device("cuda", local_rank)
         torch.cuda.set_device(dev)
@@ -523,7 +524,7 @@ def _train(
         saved = {**asdict(TrainConfig()), **old, **state["config"]}
         if saved != asdict(cfg):
             msg = f"cannot resume: {ckpt_path} was made with {saved}, not {asdict(cfg)}"
-            raise ValueError(msg)
+            raise TrainingError(msg)
         saved_world = int(state.get("world_size", 1))
         if saved_world != world:
             msg = (
@@ -531,7 +532,7 @@ def _train(
                 f"this one has {world}; resume with {saved_world} (the data of each step "
                 "depends on the number of processes)"
             )
-            raise ValueError(msg)
+            raise TrainingError(msg)
         net.load_state_dict(state["model"])
         opt.load_state_dict(state["opt"])
         step, elapsed = int(state["step"]), float(state["elapsed_s"])

@@ -1,1 +1,1 @@
-"""perception: people in the RGB-D head camera, placed on the floor (see DESIGN.md)."""
+"""perception: people in the RGB-D head camera, placed on the floor (docs/architecture.md)."""

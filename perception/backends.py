@@ -11,9 +11,9 @@ ultralytics' predictor and its per-call overhead.
 from __future__ import annotations
 
 import importlib.util
+import logging
 import os
 import shutil
-import sys
 import threading
 import warnings
 from collections.abc import Callable, Iterator
@@ -30,8 +30,10 @@ from perception.detector import (
     UltralyticsDetector,
     resolve_device,
 )
-from perception.errors import DeviceError, WeightsError
+from perception.errors import DetectorOptionError, DeviceError, WeightsError
 from perception.weights import default_weights, sha256_of
+
+_log = logging.getLogger(__name__)
 
 #: Held while a thread makes an OpenVINO infer request's first numpy array (``_runner``).
 _FIRST_ARRAY = threading.Lock()
@@ -125,20 +127,20 @@ class ExportedDetector:
     ) -> None:
         if precision not in ("fp32", "int8"):
             msg = f"precision must be fp32 or int8 here (auto is make_backend's), not {precision!r}"
-            raise ValueError(msg)
+            raise DetectorOptionError(msg)
         if precision == "int8" and backend != "openvino":
             msg = f"the INT8 detector runs on OpenVINO only, not {backend}"
-            raise ValueError(msg)
+            raise DetectorOptionError(msg)
         if backend not in _NEEDS:
             msg = f"unknown exported backend {backend!r}; choose from {sorted(_NEEDS)}"
-            raise ValueError(msg)
+            raise DetectorOptionError(msg)
         if not available(backend):
             need = ", ".join(_NEEDS[backend])
             msg = f"the {backend} backend needs {need}, not installed: {_INSTALL[backend]}"
             raise WeightsError(msg)
         if imgsz <= 0 or imgsz % 32:
             msg = f"image size must be a positive multiple of 32, not {imgsz}"
-            raise ValueError(msg)
+            raise DetectorOptionError(msg)
         self.device = resolve_device(device)
         if self.device != "cpu" and backend == "openvino":
             msg = (
@@ -184,7 +186,7 @@ class ExportedDetector:
 
     def _export_into(self, src: Path, folder: Path, progress: bool) -> None:
         if progress:
-            print(f"exporting {src.name} to {self.backend} (once) into {folder} …", file=sys.stderr)
+            _log.info("exporting %s to %s (once) into %s …", src.name, self.backend, folder)
         tmp = folder.with_name(folder.name + ".partial")
         shutil.rmtree(tmp, ignore_errors=True)
         tmp.mkdir(parents=True)
@@ -363,7 +365,7 @@ class AlternatingDetector:
     def __init__(self, full: Detector, fast: Detector, every: int, fast_reach: float = 6.0) -> None:
         if every < 1:
             msg = f"the full image size must come every N ≥ 1 frames, not {every}"
-            raise ValueError(msg)
+            raise DetectorOptionError(msg)
         self.full, self.fast, self.every, self.fast_reach = full, fast, every, fast_reach
         self.precision = getattr(full, "precision", "fp32")
         self.concurrent = getattr(full, "concurrent", False) and getattr(fast, "concurrent", False)
@@ -428,22 +430,23 @@ def _quantize_into(folder: Path, src: Path, calibration: Calibration, progress: 
 
     images, held_out, source = calibration()
     if progress:
-        print(
-            f"quantizing {src.name} to INT8 (once) on {len(images)} images of {source} into "
-            f"{folder} …",
-            file=sys.stderr,
+        _log.info(
+            "quantizing %s to INT8 (once) on %d images of %s into %s …",
+            src.name,
+            len(images),
+            source,
+            folder,
         )
     fp32 = ExportedDetector("openvino", src, progress=progress)
     gates = quantize(fp32, folder, images, held_out, source=source)
     if progress:
-        print(
-            "INT8 against FP32 on "
-            f"{len(held_out)} held-out images: "
-            + ", ".join(
+        _log.info(
+            "INT8 against FP32 on %d held-out images: %s",
+            len(held_out),
+            ", ".join(
                 f"{size}: {g.found}/{g.boxes} boxes, median IoU {g.median_iou:.3f}"
                 for size, g in gates.items()
             ),
-            file=sys.stderr,
         )
 
 
@@ -463,13 +466,13 @@ def resolve_precision(
     """
     if precision not in PRECISIONS:
         msg = f"precision must be one of {', '.join(PRECISIONS)}, not {precision!r}"
-        raise ValueError(msg)
+        raise DetectorOptionError(msg)
     if precision == "fp32":
         return "fp32", "asked for"
     if backend != "openvino":
         if precision == "int8":
             msg = f"the INT8 detector runs on OpenVINO only, not {backend}"
-            raise ValueError(msg)
+            raise DetectorOptionError(msg)
         return "fp32", f"the {backend} backend runs FP32"
     if precision == "int8":
         if calibration is not None:
@@ -521,7 +524,7 @@ def make_backend(
         backend = next(b for b in preference if b == "pytorch" or available(b))
     if backend not in BACKENDS:
         msg = f"unknown detector backend {backend!r}; choose from auto, {', '.join(BACKENDS)}"
-        raise ValueError(msg)
+        raise DetectorOptionError(msg)
     chosen, _ = resolve_precision(precision, backend, weights, calibration)
     if fast_imgsz is not None and full_every > 1:
 

@@ -2,11 +2,15 @@
 
 from __future__ import annotations
 
-__all__ = ["DeviceError", "PerceptionError", "WeightsError"]
+__all__ = ["DetectorOptionError", "DeviceError", "PerceptionError", "WeightsError"]
 
 
 class PerceptionError(Exception):
     """Base class of every error raised by ``perception``."""
+
+
+class DetectorOptionError(PerceptionError, ValueError):
+    """A detector option is wrong: a precision, a backend, a size (a ValueError too)."""
 
 
 class WeightsError(PerceptionError):

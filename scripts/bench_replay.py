@@ -28,7 +28,8 @@ from costmap.evaluate import check_path, plan_scene
 from costmap.scenes import Scene
 from socialnav.config import FULL_EVERY, Config
 from socialnav.demo import sample_recording
-from socialnav.pipeline import FrameResult, replay_recording
+from socialnav.pipeline import FrameResult
+from socialnav.replay.recording import replay_recording
 from socialnav.runtime import load_runtime
 from socialnav.sample import person_sprites
 
@@ -137,7 +138,7 @@ def main() -> None:
             print(f"{k}: {v}")
         del results
         if not args.skip_rerun:
-            from socialnav.viz import RerunSink
+            from socialnav.viz.rerun_sink import RerunSink
 
             rerun = RerunSink(Path(tmp) / "sample.rrd", bag.name)
             try:

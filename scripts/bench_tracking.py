@@ -222,7 +222,7 @@ def main() -> None:
         out = args.replay
         if out is None:
             from costmap.model import load_model
-            from socialnav.pipeline import replay_recording
+            from socialnav.replay.recording import replay_recording
             from socialnav.runtime import make_detector
 
             out = Path(tmp) / "replay"

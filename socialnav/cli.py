@@ -11,20 +11,25 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from bags.errors import BagError
+from calib.errors import CalibError
+from costmap.errors import CostmapError
 from perception.backends import PRECISIONS
+from perception.errors import PerceptionError
 from socialnav.config import FULL_EVERY
+from socialnav.errors import SocialnavError
+from tracking.errors import TrackingError
 
 __all__ = ["main"]
 
 
-class UserError(Exception):
+class UserError(SocialnavError):
     """Bad input from the user: printed as one line, exit status 2."""
 
 
 def _cmd_costmap(args: argparse.Namespace) -> int:
     import numpy as np
 
-    from costmap.errors import CostmapError
     from costmap.io import read_scene_file
     from costmap.model import load_model
 
@@ -36,11 +41,8 @@ def _cmd_costmap(args: argparse.Namespace) -> int:
         raise UserError(f"--out must name a .npz file, got {out}")
     if not out.parent.is_dir():
         raise UserError(f"output folder does not exist: {out.parent}")
-    try:
-        scenes = read_scene_file(src)
-        model = load_model(args.model)
-    except CostmapError as err:
-        raise UserError(str(err)) from err
+    scenes = read_scene_file(src)
+    model = load_model(args.model)
     costs = model.predict_scenes([(s.people, s.goal) for s in scenes])
     tmp = out.with_name(out.name + ".tmp.npz")
     np.savez_compressed(tmp, cost=costs.astype(np.float32))
@@ -56,7 +58,6 @@ def _cmd_costmap(args: argparse.Namespace) -> int:
 
 
 def _cmd_eval(args: argparse.Namespace) -> int:
-    from costmap.errors import CostmapError
     from costmap.evaluate import evaluation_table, run_evaluation
     from costmap.model import DEFAULT_WEIGHTS, load_model
     from costmap.planner import PlannerConfig
@@ -65,17 +66,12 @@ def _cmd_eval(args: argparse.Namespace) -> int:
     if args.cost_weight is not None and not 0 <= args.cost_weight < math.inf:
         raise UserError(f"--cost-weight must be finite and ≥ 0, got {args.cost_weight}")
     names = list(SET_GROUPS.get(args.set, (args.set,)))
-    try:
-        models = {"ours": load_model(args.model)}
-        paper = (
-            Path(args.paper_model)
-            if args.paper_model
-            else DEFAULT_WEIGHTS.parent / "paper.safetensors"
-        )
-        if paper.is_file():
-            models["paper arch"] = load_model(paper)
-    except CostmapError as err:
-        raise UserError(str(err)) from err
+    models = {"ours": load_model(args.model)}
+    paper = (
+        Path(args.paper_model) if args.paper_model else DEFAULT_WEIGHTS.parent / "paper.safetensors"
+    )
+    if paper.is_file():
+        models["paper arch"] = load_model(paper)
     t0 = time.perf_counter()
     cfg = PlannerConfig()
     if args.cost_weight is not None:
@@ -139,17 +135,12 @@ def _cmd_train(args: argparse.Namespace) -> int:
 
 
 def _cmd_calib(args: argparse.Namespace) -> int:
-    from bags.errors import BagError
-    from calib.errors import CalibError
     from socialnav.calibrate import calibrate
 
     out = Path(args.out) if args.out else None
     if out is not None and out.exists() and not args.force:
         raise UserError(f"{out} exists; pass --force to overwrite it")
-    try:
-        report = calibrate([Path(b) for b in args.bag], frames=args.frames)
-    except (BagError, CalibError) as err:
-        raise UserError(str(err)) from err
+    report = calibrate([Path(b) for b in args.bag], frames=args.frames)
     print("\n".join(report.lines()))
     if out is not None:
         tmp = out.with_name(out.name + ".tmp")
@@ -172,15 +163,14 @@ def _parse_goal(text: str | None) -> tuple[float, float] | None:
 
 
 def _parse_topics(items: list[str]) -> dict[str, str]:
-    from bags.reader import TopicMap
+    from bags.frames import ROLES  # the one table of topic roles
 
-    roles = set(TopicMap.__dataclass_fields__)
     out = {}
     for item in items:
         role, _, topic = item.partition("=")
-        if role not in roles or not topic:
+        if role not in ROLES or not topic:
             raise UserError(
-                f"--topic must be ROLE=/topic with ROLE in {sorted(roles)}, got {item!r}"
+                f"--topic must be ROLE=/topic with ROLE in {sorted(ROLES)}, got {item!r}"
             )
         out[role] = topic
     return out
@@ -192,24 +182,21 @@ def _flag(key: str) -> str:
 
 def _config(args: argparse.Namespace) -> Any:
     """The pipeline's configuration: the params file (``--params``), then the flags given."""
-    from socialnav.config import KEYS, ConfigError, read_config
+    from socialnav.config import KEYS, read_config
 
     flags = {k: getattr(args, k) for k in KEYS if getattr(args, k, None) is not None}
     if getattr(args, "topic", None):
         flags["topics"] = _parse_topics(args.topic)
     if getattr(args, "goal", None) is not None:
         flags["goal"] = _parse_goal(args.goal)
-    try:
-        base = read_config(args.params)
-        if "topics" in flags:
-            flags["topics"] = {**base.topics, **flags["topics"]}
-        return base.from_mapping(flags, "command line", name=_flag, base=base)
-    except ConfigError as err:
-        raise UserError(str(err)) from err
+    base = read_config(args.params)
+    if "topics" in flags:
+        flags["topics"] = {**base.topics, **flags["topics"]}
+    return base.from_mapping(flags, "command line", name=_flag, base=base)
 
 
 def _cmd_replay(args: argparse.Namespace) -> int:
-    from socialnav.replay import find_recordings, run_replays
+    from socialnav.replay.collection import find_recordings, run_replays
 
     paths = [Path(b) for b in args.bag]
     try:
@@ -219,7 +206,7 @@ def _cmd_replay(args: argparse.Namespace) -> int:
     cfg = _config(args)
     runner = None
     if args.ray is not None:
-        from socialnav.cluster import ray_runner
+        from socialnav.replay.cluster import ray_runner
 
         runner = ray_runner(None if args.ray == "auto" else args.ray, actors=args.jobs)
     try:
@@ -228,20 +215,11 @@ def _cmd_replay(args: argparse.Namespace) -> int:
         )
     except ValueError as err:
         raise UserError(str(err)) from err
-    except Exception as err:
-        from socialnav.cluster import ClusterError
-        from socialnav.provenance import ForeignSummaryError
-
-        if isinstance(err, (ClusterError, ForeignSummaryError)):
-            raise UserError(str(err)) from err
-        raise
     return 0 if all(r["status"] != "failed" for r in rows) else 2
 
 
 def _cmd_sample_bag(args: argparse.Namespace) -> int:
-    from bags.errors import BagError
     from bags.sample import write_sample
-    from perception.errors import PerceptionError
     from socialnav.sample import person_sprites
 
     out = Path(args.out)
@@ -252,7 +230,7 @@ def _cmd_sample_bag(args: argparse.Namespace) -> int:
     try:
         sprites = person_sprites()
         write_sample(out, sprites, ros1=args.ros1, force=args.force, seed=args.seed)
-    except (BagError, PerceptionError, FileNotFoundError) as err:
+    except FileNotFoundError as err:
         raise UserError(str(err)) from err
     kind = "ROS 1 bag (tiago-ros1 topics)" if args.ros1 else "ROS 2 bag, mcap (tiago-ros2 topics)"
     print(f"wrote {out}: {kind}, persons cut out of ultralytics' bus.jpg ({len(sprites)} sprites)")
@@ -264,7 +242,6 @@ def _cmd_quantize(args: argparse.Namespace) -> int:
     import shutil
 
     from perception.backends import ensure_int8, int8_folder
-    from perception.errors import PerceptionError
     from perception.weights import default_weights
     from socialnav.sample import calibration_images
 
@@ -275,7 +252,7 @@ def _cmd_quantize(args: argparse.Namespace) -> int:
         elif (folder / "calibration.json").is_file():
             print(f"{folder} exists (pass --force to quantize again)")
         ensure_int8(calibration_images, progress=True)
-    except (PerceptionError, FileNotFoundError) as err:
+    except FileNotFoundError as err:
         raise UserError(str(err)) from err
     record = json.loads((folder / "calibration.json").read_text())
     gate = record["gate"]
@@ -292,15 +269,12 @@ def _cmd_quantize(args: argparse.Namespace) -> int:
 
 
 def _cmd_live(args: argparse.Namespace) -> int:
-    from socialnav.live import LiveError, run_live
+    from socialnav.live.node import run_live
 
     if args.max_frames is not None and args.max_frames < 1:
         raise UserError(f"--max-frames must be 1 or more, not {args.max_frames}")
     cfg = _config(args)
-    try:
-        summary = run_live(cfg, ros1=args.ros1, max_frames=args.max_frames, ros_args=args.ros_args)
-    except LiveError as err:
-        raise UserError(str(err)) from err
+    summary = run_live(cfg, ros1=args.ros1, max_frames=args.max_frames, ros_args=args.ros_args)
     f = summary["frames"]
     why = f" {summary['skipped']}" if summary["skipped"] else ""
     print(
@@ -420,6 +394,13 @@ def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="socialnav",
         description="Learned social cost maps for human-aware path planning (queues, groups).",
+    )
+    talk = p.add_mutually_exclusive_group()
+    talk.add_argument(
+        "-v", "--verbose", action="store_true", help="the libraries' debug messages too"
+    )
+    talk.add_argument(
+        "-q", "--quiet", action="store_true", help="warnings and errors only (no notes)"
     )
     sub = p.add_subparsers(dest="command", required=True)
 
@@ -628,6 +609,19 @@ def _one_line_warnings() -> None:
     warnings.showwarning = show
 
 
+def _logging(verbose: bool, quiet: bool) -> None:
+    """The libraries' log records on stderr, one line each, prefixed as the command's own."""
+    import logging
+
+    handler = logging.StreamHandler(sys.stderr)
+    handler.setFormatter(logging.Formatter("socialnav: %(message)s"))
+    root = logging.getLogger()
+    root.handlers[:] = [handler]
+    root.setLevel(logging.DEBUG if verbose else logging.WARNING if quiet else logging.INFO)
+    for noisy in ("nncf", "openvino", "ray", "urllib3", "matplotlib"):
+        logging.getLogger(noisy).setLevel(logging.WARNING if not verbose else logging.INFO)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point; returns the exit status (2 for bad input, with one line on stderr).
 
@@ -640,7 +634,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     _one_line_warnings()
     argv = list(sys.argv[1:] if argv is None else argv)
     ros_args: list[str] = []
-    if argv[:1] == ["live"]:
+    command = next((a for a in argv if not a.startswith("-")), None)
+    if command == "live":
         # ROS's own arguments: everything from --ros-args (ROS 2), NAME:=VALUE remaps (ROS 1,
         # as roslaunch appends __name:= and __log:=)
         if "--ros-args" in argv:
@@ -650,6 +645,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         argv = [a for a in argv if ":=" not in a]
     args = _parser().parse_args(argv)
     args.ros_args = ros_args
+    _logging(args.verbose, args.quiet)
     for name in (
         "n",
         "samples",
@@ -666,7 +662,14 @@ def main(argv: Sequence[str] | None = None) -> int:
             return 2
     try:
         return int(args.func(args))
-    except UserError as err:
+    except (
+        SocialnavError,
+        BagError,
+        CalibError,
+        CostmapError,
+        PerceptionError,
+        TrackingError,
+    ) as err:  # each package's base: one line, never a traceback (docs/architecture.md)
         print(f"socialnav: error: {err}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:

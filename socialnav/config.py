@@ -44,30 +44,29 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass, field, fields, replace
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
-from bags.frames import SyncConfig
+from bags.frames import ROLES, SyncConfig
 from bags.reader import PROFILES, TopicMap
 from perception.backends import PRECISIONS
 from perception.detector import DEVICES, is_device
 from perception.localize import LocalizeConfig
+from socialnav.errors import SocialnavError
 from tracking.tracker import TrackerConfig
 
 __all__ = ["FULL_EVERY", "KEYS", "Config", "ConfigError", "read_config"]
 
 #: The detector runs at the full image size every this many frames, at the fast size between
-#: (scripts/bench_replay.py: 15.6 instead of 8.7 frames/s, the queue joined on 97.9 % of frames;
-#: scripts/bench_tracking.py: 0 id switches, 0 frames lost, as at full size on every frame; with
-#: 6 the farthest queued person is never confirmed).
+#: (scripts/bench_tracking.py: 0 id switches, 0 frames lost, as at full size on every frame; with
+#: 6 the farthest queued person is never confirmed; speed: README, "Speed on a robot's CPU").
 FULL_EVERY = 4
 
 _DETECTORS = ("auto", "pytorch", "openvino", "onnx")
-_ROLES = tuple(f.name for f in fields(TopicMap) if f.name != "odom")
 
 
-class ConfigError(ValueError):
+class ConfigError(SocialnavError, ValueError):
     """A bad option (one line: where, which key, what is wrong)."""
 
 
@@ -243,8 +242,8 @@ def _topics(v: Any, bad: Callable[[str], ConfigError]) -> dict[str, str]:
     if not isinstance(v, Mapping):
         raise bad(f"a mapping role → topic, not {v!r}")
     for role, topic in v.items():
-        if role not in _ROLES:
-            raise bad(f"unknown role {role!r}; roles: {', '.join(sorted(_ROLES))}")
+        if role not in ROLES:
+            raise bad(f"unknown role {role!r}; roles: {', '.join(sorted(ROLES))}")
         _topic(topic, _prefixed(bad, str(role)))
     return dict(v)
 

@@ -10,13 +10,14 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 
 from costmap.evaluate import check_path, plan_scene
 from costmap.scenes import Scene
-from socialnav.figures import draw_scene
+from socialnav.viz.figures import draw_scene
 
 __all__ = ["DEMO_SCENES", "run_demo"]
 
@@ -132,18 +133,19 @@ def run_demo(out_dir: Path, *, device: str = "cpu") -> list[Path]:
         device: where the detector runs (``cpu``, ``cuda``, ``cuda:N``, ``auto``).
     """
     from socialnav.config import Config
-    from socialnav.pipeline import FrameResult, replay_recording
-    from socialnav.replay import format_summary
-    from socialnav.runtime import load_runtime
-    from socialnav.viz import RerunSink
+    from socialnav.pipeline import FrameResult
+    from socialnav.replay.collection import format_summary
+    from socialnav.replay.recording import replay_recording
+    from socialnav.runtime import load_runtime, rerun_sink
 
     out_dir.mkdir(parents=True, exist_ok=True)
-    rt = load_runtime(Config(device=device))
+    cfg = Config(device=device)
+    rt = load_runtime(cfg)
     model = rt.model
     print(f"model: {model.arch} ({model.meta.get('command', 'unknown command')})")
     bag = sample_recording()
     rrd = out_dir / "sample.rrd"
-    rerun = RerunSink(rrd, bag.name)
+    rerun = rerun_sink(replace(cfg, rerun=str(rrd)), bag.name)
     picked: list[FrameResult] = []
     moment = None
 

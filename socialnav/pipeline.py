@@ -3,13 +3,8 @@ cost map) → sinks. Replay and the live nodes differ only in their source (a ``
 ``MessageSync`` fed by rospy or rclpy) and their sinks (output bag and tracks.jsonl, or ROS
 publishers; rerun for both): ``run_frames`` drives them all.
 
-``replay_recording`` streams one recording (bounded memory) and writes, under a temporary name
-renamed only when complete:
-
-- ``bag/``: a ROS 2 bag (mcap) with ``/social_costmap`` and ``/social_costmap/people``;
-- ``tracks.jsonl``: one line per processed frame (DESIGN.md);
-- ``summary.json``: frames read, processed and skipped (with reasons), detections, tracks and
-  the time spent in each stage.
+The loop's threads and the order it guarantees: docs/architecture.md, "One run loop". One
+recording's replay into files is ``socialnav.replay.recording``.
 
 Frames that cannot be used (no camera pose, time going backwards, undecodable images …) are
 skipped and counted with their reason; a warning is printed once per reason.
@@ -20,7 +15,6 @@ from __future__ import annotations
 import json
 import math
 import queue
-import shutil
 import sys
 import threading
 import time
@@ -29,14 +23,12 @@ from collections.abc import Callable, Generator, Iterable, Iterator, Sequence
 from concurrent.futures import Future, ThreadPoolExecutor
 from contextlib import contextmanager
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Any, Protocol
 
 import numpy as np
 
 from bags.frames import SensorFrame
-from bags.reader import Recording
-from bags.writer import OutputBag, publish, staging_dir
+from bags.writer import OutputBag
 from calib.calibfile import Calibration, read_calibration
 from calib.errors import CalibError, TfLookupError
 from calib.records import Scan
@@ -47,6 +39,7 @@ from costmap.model import CostModel
 from perception.detector import Detections, Detector
 from perception.localize import localize
 from socialnav.config import Config
+from socialnav.errors import SocialnavError
 from tracking.tracker import CONFIRMED, MEMORY, Track, Tracker, TrackingError
 
 __all__ = [
@@ -60,7 +53,6 @@ __all__ = [
     "Stages",
     "TracksSink",
     "calibration_file",
-    "replay_recording",
     "run_frames",
 ]
 
@@ -68,7 +60,7 @@ STAGES = ("decode", "pose", "detect", "localise", "track", "grid", "network", "w
 _HALF_WINDOW = GRID.size * GRID.resolution / 2  # the grid reaches this far from the robot [m]
 
 
-class ReplayError(Exception):
+class ReplayError(SocialnavError):
     """A recording cannot be replayed at all (printed as one line by the CLI)."""
 
 
@@ -151,18 +143,6 @@ def calibration_file(cfg: Config) -> Calibration | None:
         return read_calibration(cfg.calib)
     except (OSError, CalibError) as err:
         raise ReplayError(str(err)) from err
-
-
-def _floor_calibration(cfg: Config, rec: Recording) -> Calibration:
-    """``--calib auto``: the camera pose from the floor in the first frames."""
-    from socialnav.calibrate import calibrate
-
-    try:
-        report = calibrate(rec.paths, robot_frame=cfg.robot_frame, sync=cfg.sync)
-    except CalibError as err:
-        msg = f"--calib auto: {err}"
-        raise ReplayError(msg) from err
-    return report.calibration()
 
 
 def _track_line(stamp_ns: int, frame_id: str, tracks: list[Track]) -> str:
@@ -621,105 +601,13 @@ class BagSink:
 
 
 class TracksSink:
-    """One ``tracks.jsonl`` line per processed frame (DESIGN.md)."""
+    """One ``tracks.jsonl`` line per processed frame (README, "Outputs"; docs/architecture.md)."""
 
     def __init__(self, file: Any, world: str) -> None:
         self.file, self.world = file, world
 
     def __call__(self, r: FrameResult) -> None:
         self.file.write(_track_line(r.frame.rgbd.stamp_ns, self.world, r.tracks) + "\n")
-
-
-def replay_recording(
-    paths: list[Path],
-    out: Path,
-    detector: Detector,
-    model: CostModel,
-    cfg: Config = Config(),
-    *,
-    force: bool = False,
-    progress: bool = True,
-    quiet: bool = False,
-    sink: Sink | None = None,
-    max_frames: int | None = None,
-) -> dict[str, Any]:
-    """Replay one recording into ``out`` (see the module docstring); returns the summary.
-
-    Raises:
-        ReplayError: ``out`` exists without ``force``, or the calibration cannot be had.
-        bags.errors.BagError: the recording cannot be read.
-    """
-    from tqdm import tqdm
-
-    out = Path(out)
-    if out.exists() and not force:
-        msg = f"{out} exists; pass --force to replace it"
-        raise ReplayError(msg)
-    for p in paths:
-        src = Path(p).resolve()
-        if out.resolve() == src or src in out.resolve().parents:
-            msg = f"refusing to write {out} into the input recording {p}"
-            raise ReplayError(msg)
-    stage = staging_dir(out)
-    shutil.rmtree(stage, ignore_errors=True)
-    tmp = stage / out.name
-    tmp.mkdir(parents=True)
-    name = paths[0].name
-    t_start = time.perf_counter()
-    try:
-        from socialnav.provenance import provenance
-
-        made_from = provenance(cfg, paths)  # before reading: a change while it runs shows
-        calibration = calibration_file(cfg)
-        camera = calibration.camera if calibration is not None else None
-        with Recording(
-            paths,
-            profile=cfg.profile,
-            topics=cfg.topics,
-            sync=cfg.sync,
-            camera=camera,
-            tf_target=None if cfg.calib is not None else cfg.world_frame,
-            robot_frame=cfg.robot_frame,
-        ) as rec:
-            if cfg.calib == "auto":
-                calibration = _floor_calibration(cfg, rec)
-            proc = FrameProcessor(detector, model, cfg, calibration, name=name, quiet=quiet)
-            bar = tqdm(desc=name, unit="frame", disable=not progress, leave=True)
-
-            def count(r: FrameResult) -> None:
-                bar.update(1)
-                bar.set_postfix(people=sum(t.state != "tentative" for t in r.tracks), refresh=False)
-
-            with (
-                OutputBag(tmp / "bag", inputs=tuple(paths)) as bag,
-                open(tmp / "tracks.jsonl", "w") as tracks_file,
-            ):
-                sinks: list[Sink] = [BagSink(bag), TracksSink(tracks_file, proc.world), count]
-                run_frames(
-                    rec,
-                    proc,
-                    (),
-                    background=[*sinks, *([sink] if sink else [])],
-                    max_frames=max_frames,
-                )
-                bar.close()
-                skipped = Counter(rec.skipped)
-                duration = rec.duration_s
-            if rec.pairing_note and not quiet:  # colour and depth never within the tolerance
-                proc.log(f"warning: {name}: {rec.pairing_note}")
-        summary = {
-            "recording": [str(p) for p in paths],
-            **({"recovered": rec.recovery.as_dict()} if rec.recovery else {}),
-            **proc.summary(skipped, time.perf_counter() - t_start),
-            "duration_s": None if duration is None else round(duration, 3),
-            "provenance": made_from,
-        }
-        (tmp / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
-    except BaseException:
-        shutil.rmtree(stage, ignore_errors=True)
-        raise
-    publish(stage, out)
-    return summary
 
 
 def _camera_pose(

@@ -18,6 +18,7 @@ or two threads left the detector the bottleneck (``scripts/bench_replay.py --thr
 from __future__ import annotations
 
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 from socialnav.config import FULL_EVERY, Config
@@ -136,3 +137,16 @@ def load_runtime(cfg: Config, *, cpus: int | None = None, streams: int | None = 
         streams=policy.streams,
     )
     return Runtime(detector, load_model(cfg.model, threads=policy.network), policy)
+
+
+def rerun_sink(cfg: Config, name: str, path: Path | None = None) -> Any:
+    """The rerun sink ``cfg.rerun`` asks for: a viewer (``rerun+http://…``) or the ``.rrd`` file
+    ``path`` (default ``cfg.rerun``), with ``cfg.rerun_depth``'s depth; None without rerun."""
+    if cfg.rerun is None:
+        return None
+    from socialnav.viz.rerun_sink import DEPTH_MODES, RerunSink
+
+    every, scale = DEPTH_MODES[cfg.rerun_depth]
+    if "://" in cfg.rerun:
+        return RerunSink(None, name, url=cfg.rerun, depth_every=every, depth_scale=scale)
+    return RerunSink(path or Path(cfg.rerun), name, depth_every=every, depth_scale=scale)

@@ -14,6 +14,7 @@ import numpy as np
 
 from bags.sample import Sprite
 from perception.detector import Detector, UltralyticsDetector
+from socialnav.errors import SocialnavError
 
 __all__ = ["asset_path", "cut_out", "person_sprites"]
 
@@ -80,7 +81,7 @@ def person_sprites(detector: Detector | None = None, min_score: float = 0.5) -> 
         sprites.append(cut_out(rgb, box))
     if not sprites:
         msg = "no full-body person found in bus.jpg; the detector or its weights are wrong"
-        raise RuntimeError(msg)
+        raise SocialnavError(msg)
     return sprites
 
 

@@ -5,6 +5,36 @@ from __future__ import annotations
 import pytest
 import torch
 
+#: Tests left out of the fast lane (``make check``; ``make test`` runs them all): those that start
+#: middleware (a ROS master, DDS, Ray), render recordings of the sample world, export or quantize
+#: a detector, or train.
+HEAVY_FIXTURES = frozenset(
+    {"sample_bag", "sprites", "collection", "export_cache", "ros_master", "head", "ros2_env"}
+)
+HEAVY_MODULES = frozenset(
+    {
+        "test_cluster",
+        "test_live",
+        "test_ros2",
+        "test_ros2_env",
+        "test_launch",
+        "test_reproducible",
+        "test_train",
+        "test_quantize",
+        "test_real_hsr",
+        "test_shipped_model",
+    }
+)
+
+
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    """Mark the heavy tests ``heavy`` (``pytest -m "not heavy"`` is the fast lane)."""
+    for item in items:
+        module = item.module.__name__.rsplit(".", 1)[-1] if item.module else ""
+        fixtures = set(getattr(item, "fixturenames", ()))
+        if module in HEAVY_MODULES or fixtures & HEAVY_FIXTURES:
+            item.add_marker(pytest.mark.heavy)
+
 
 def pytest_configure(config: pytest.Config) -> None:
     """Ultralytics' offline settings, as the ``socialnav`` command sets them: before any test

@@ -30,15 +30,12 @@ from scipy.stats import chi2
 from calib.records import PersonObservation, Scan
 from calib.transform import Transform
 from tracking.clearing import ClearingConfig, view_spots
+from tracking.errors import TrackingError
 
 __all__ = ["CONFIRMED", "MEMORY", "TENTATIVE", "Track", "Tracker", "TrackerConfig", "TrackingError"]
 
 TENTATIVE, CONFIRMED, MEMORY = "tentative", "confirmed", "memory"
 SEC = 1e9
-
-
-class TrackingError(ValueError):
-    """Bad input to the tracker (time going backwards)."""
 
 
 @dataclass(frozen=True)

@@ -342,7 +342,7 @@ class _FlatCost:
 
 
 def test_a_replay_of_a_recording_cut_short_is_complete_and_marked(ros2_sample, tmp_path):
-    from socialnav.pipeline import replay_recording
+    from socialnav.replay.recording import replay_recording
 
     src, _, chunks = ros2_sample  # (the summary is built alike for both formats)
     dst, f = _copy(src, tmp_path / src.name)
@@ -391,7 +391,7 @@ def test_half_a_frame_period_would_pair_the_neighbours_depth(tmp_path):
 
 
 def test_a_replay_that_pairs_nothing_warns_once_with_the_numbers(tmp_path, capsys):
-    from socialnav.pipeline import replay_recording
+    from socialnav.replay.recording import replay_recording
 
     path = write_recording(tmp_path / "late", "mcap", depth_offset_ns=60 * MS)
     summary = replay_recording([path], tmp_path / "out", _NoPeople(), _FlatCost(), progress=False)
@@ -480,3 +480,25 @@ def test_zstd_chunks_cut_short(tmp_path):
         "z: damaged (cut short in chunk 3): recovered 12 of 20 messages, 1.1 s of 1.9 s"
     ]
     assert stamps == list(range(0, 1200, 100))
+
+
+def test_a_bug_in_our_code_is_raised_not_taken_for_damage(tmp_path, monkeypatch):
+    from bags.recover import is_damage
+
+    bag = write_recording(tmp_path / "rec", "mcap", n=3)
+
+    def buggy(self, wanted):  # our own code failing mid-stream, as a bug would
+        yield from ()
+        {}["missing"]
+
+    monkeypatch.setattr(Recording, "_stream", buggy)
+    with Recording([bag]) as rec, pytest.raises(KeyError, match="missing"):
+        list(rec.frames())
+    assert rec.recovery is None  # not "recovered"
+    # a damage type raised by a library (here json's decoder) is damage; in our code, a bug
+    with pytest.raises(json.JSONDecodeError) as by_library:
+        json.loads('{"frames": ')
+    assert is_damage(by_library.value)
+    with pytest.raises(KeyError) as by_us:
+        {}["missing"]
+    assert not is_damage(by_us.value)

@@ -67,3 +67,17 @@ def test_failure_leaves_nothing(tmp_path):
     with pytest.raises(RuntimeError):
         _crash_while_writing(tmp_path / "bag")
     assert not (tmp_path / "bag").exists() and not list(tmp_path.iterdir())
+
+
+def test_the_topics_are_the_configured_ones(tmp_path):
+    from mcap.reader import make_reader
+
+    path = tmp_path / "bag"
+    with OutputBag(path, costmap_topic="/robot/social", people_topic="/robot/people") as out:
+        out.write_costmap(1, "odom", np.zeros(2), 0.2, np.zeros(4, np.int8))
+        out.write_people(1, "odom", np.zeros((1, 2)))
+    (mcap_file,) = path.glob("*.mcap")
+    with open(mcap_file, "rb") as f:
+        topics = [c.topic for _, c, _ in make_reader(f).iter_messages()]
+    assert topics == ["/robot/social", "/robot/people"]
+

@@ -4,27 +4,9 @@ import pytest
 from calib.camera import CameraModel
 from calib.errors import CalibError
 from calib.floor import estimate_floor
+from tests.helpers import K, render_floor
 
-K = np.array([[522.0, 0.0, 320.5], [0.0, 522.0, 240.5], [0.0, 0.0, 1.0]])
 CAM = CameraModel(640, 480, K, [], "none", "cam")
-
-
-def _render_floor(h, pitch, roll, noise, rng):
-    """Depth of the floor seen by a camera at height h with pitch/roll, plus a person and a wall."""
-    from calib.calibfile import camera_pose
-
-    pose = camera_pose(np.array([0.0, 0.0, h]), roll, pitch, 0.0)
-    v, u = np.mgrid[0:480, 0:640]
-    rays = np.stack([(u - K[0, 2]) / K[0, 0], (v - K[1, 2]) / K[1, 1], np.ones_like(u, float)], -1)
-    dz = rays @ pose.rotation[2]  # z of each ray in the robot frame
-    with np.errstate(divide="ignore"):
-        depth = np.where(dz < -1e-6, -h / dz, np.nan)
-    depth[depth > 8.0] = np.nan
-    depth[150:420, 250:330] = 2.2  # a person standing 2.2 m away: a vertical blob
-    depth[:, :60] = 3.0  # a wall at the left edge
-    depth = depth * (1 + noise * rng.standard_normal(depth.shape))
-    depth[rng.random(depth.shape) < 0.2] = np.nan  # invalid pixels
-    return depth
 
 
 @pytest.mark.parametrize(
@@ -32,7 +14,7 @@ def _render_floor(h, pitch, roll, noise, rng):
 )
 def test_floor_estimate_recovers_height_pitch_roll(h, pitch_deg, roll_deg):
     rng = np.random.default_rng(1)
-    depth = _render_floor(h, np.deg2rad(pitch_deg), np.deg2rad(roll_deg), 0.003, rng)
+    depth = render_floor(h, np.deg2rad(pitch_deg), np.deg2rad(roll_deg), 0.003, rng)
     est = estimate_floor(depth, CAM, np.random.default_rng(0))
     assert abs(est.height - h) < 0.02
     assert abs(np.rad2deg(est.pitch) - pitch_deg) < 0.5

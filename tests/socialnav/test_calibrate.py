@@ -6,7 +6,7 @@ from bags.reader import typestore_for
 from calib.calibfile import camera_pose, read_calibration
 from calib.camera import CameraModel
 from socialnav.cli import main
-from tests.calib.test_floor import K, _render_floor
+from tests.helpers import K, render_floor
 
 CAM = CameraModel(640, 480, K, [], "plumb_bob", "cam_optical")
 
@@ -31,7 +31,7 @@ def _floor_bag(path, h=1.15, pitch_deg=15.0, roll_deg=0.5, with_tf=True):
             put("/tf_static", 0, f.tf([("base_footprint", "cam_optical", 0, pose)]))
         for k in range(3):
             t = (k + 1) * 100_000_000
-            depth = _render_floor(h, np.deg2rad(pitch_deg), np.deg2rad(roll_deg), 0.003, rng)
+            depth = render_floor(h, np.deg2rad(pitch_deg), np.deg2rad(roll_deg), 0.003, rng)
             put(
                 "/cam/rgb/image_raw",
                 t,

@@ -96,7 +96,7 @@ def test_positive_counts(capsys):
 
 def test_device_reaches_the_detector_options(tmp_path, monkeypatch, capsys):
     import socialnav.demo as demo
-    import socialnav.live as live
+    import socialnav.live.node as live
 
     seen = []
     monkeypatch.setattr(demo, "run_demo", lambda out, **kw: seen.append(kw))
@@ -134,3 +134,42 @@ def test_the_command_keeps_ultralytics_offline(monkeypatch):
     assert main(["eval", "--n", "0"]) == 2
     assert os.environ["YOLO_OFFLINE"] == "1" and os.environ["YOLO_AUTOINSTALL"] == "false"
     assert os.environ["YOLO_VERBOSE"] == "true"
+
+
+def test_library_messages_are_logged_one_line_each_and_quiet_silences_notes(capsys):
+    import logging
+
+    from socialnav.cli import _logging
+
+    log = logging.getLogger("perception.backends")
+    try:
+        _logging(verbose=False, quiet=False)
+        log.info("exporting yolov8n.pt (once)")
+        log.debug("not shown")
+        assert capsys.readouterr().err == "socialnav: exporting yolov8n.pt (once)\n"
+        _logging(verbose=False, quiet=True)
+        log.info("a note")
+        log.warning("a warning")
+        assert capsys.readouterr().err == "socialnav: a warning\n"
+        _logging(verbose=True, quiet=False)
+        log.debug("details")
+        assert capsys.readouterr().err == "socialnav: details\n"
+    finally:
+        logging.getLogger().handlers.clear()
+        logging.getLogger().setLevel(logging.WARNING)
+
+
+def test_one_table_of_topic_roles():
+    from bags.frames import ROLES
+    from bags.reader import TopicMap
+    from socialnav.cli import UserError, _parse_topics
+    from socialnav.config import Config, ConfigError
+    from socialnav.live.protocol import ROLE_TYPES
+
+    assert tuple(ROLE_TYPES) == ROLES
+    assert set(TopicMap.__dataclass_fields__) == {*ROLES, "odom"}  # odometry: replay reads it
+    assert _parse_topics(["rgb=/cam/rgb"]) == {"rgb": "/cam/rgb"}
+    with pytest.raises(UserError, match=r"ROLE in \['camera_info', 'depth', 'goal', 'rgb'"):
+        _parse_topics(["odom=/odom"])  # the command line and the config refuse the same roles
+    with pytest.raises(ConfigError, match="unknown role 'odom'"):
+        Config.from_mapping({"topics": {"odom": "/odom"}}, "test")

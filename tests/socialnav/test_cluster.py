@@ -81,7 +81,7 @@ def _replay_on(head, args: list[str]) -> subprocess.CompletedProcess:
 
 
 def test_replay_on_a_ray_cluster_equals_a_local_run(tmp_path, recordings, head):
-    from socialnav.replay import run_replays
+    from socialnav.replay.collection import run_replays
 
     bad = recordings / "site" / "broken.bag"
     bad.write_bytes(b"#ROSBAG V2.0\nno records")
@@ -105,7 +105,7 @@ def test_replay_on_a_ray_cluster_equals_a_local_run(tmp_path, recordings, head):
 
 
 def test_actor_plan_gives_each_gpu_actor_one_gpu():
-    from socialnav.cluster import ClusterError, actor_plan
+    from socialnav.replay.cluster import ClusterError, actor_plan
 
     cluster = {"CPU": 16.0, "GPU": 2.0}
     # CPU actors: one per `threads` CPUs, never more than the recordings or --jobs
@@ -138,16 +138,16 @@ def test_gpu_replay_on_a_cluster_without_gpus_is_one_line(tmp_path, recordings, 
 
 def test_outputs_returned_to_the_driver_equal_a_local_run(tmp_path, recordings):
     # without shared storage an actor returns its outputs as an archive: the same code, no Ray
-    from socialnav.cluster import _Actor, _unpack
     from socialnav.config import Config
-    from socialnav.replay import _Job, find_recordings, run_replays
+    from socialnav.replay.cluster import _Actor, _unpack
+    from socialnav.replay.collection import Job, find_recordings, run_replays
 
     local = tmp_path / "local"
     run_replays([recordings], local, progress=False)
     actor = _Actor(Config(), threads=1)
     out = tmp_path / "driver"
     for found in find_recordings([recordings]):
-        job = _Job(found, out / found.rel, force=False, several=True)
+        job = Job(found, out / found.rel, force=False, several=True)
         summary, archive = actor.replay_and_return(job)
         assert archive is not None and "error" not in summary
         _unpack(archive, job, None, summary)
@@ -188,7 +188,7 @@ def test_on_ray_with_any_number_of_actors_a_recording_gives_its_local_outputs(
     tmp_path, collection, replay_outputs, head
 ):
     from socialnav.config import Config
-    from socialnav.replay import find_recordings, run_replays
+    from socialnav.replay.collection import find_recordings, run_replays
 
     found = find_recordings([collection])
     alone = {}

@@ -32,7 +32,7 @@ def _read_node_params(path: Path):
     try:
         from socialnav.config import read_config
     except ImportError:  # before the options moved to socialnav.config
-        from socialnav.live import read_params as read_config
+        from socialnav.live.node import read_params as read_config
     return read_config(path)
 
 

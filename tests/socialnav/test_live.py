@@ -20,6 +20,7 @@ from calib.transform import Transform
 from socialnav.cli import main
 from socialnav.config import Config, ConfigError, read_config
 from tests.bags.conftest import write_recording
+from tests.helpers import assert_live_equals_replay
 from tests.middleware import start_ros1_master
 
 PLAYER = Path(__file__).parents[2] / "scripts" / "ros1_play.py"
@@ -241,7 +242,7 @@ def test_thread_policy_two_detector_streams_sharing_the_cpus_and_threads_overrid
 
 
 def test_flags_apply_over_the_params_file(tmp_path, monkeypatch):
-    import socialnav.live as live
+    import socialnav.live.node as live
 
     seen = []
     monkeypatch.setattr(live, "run_live", lambda cfg, **kw: seen.append((cfg, kw)) or _EMPTY)
@@ -311,52 +312,6 @@ def ros_master(tmp_path):
     finally:
         proc.terminate()
         proc.wait(10)
-
-
-def _replay_costmaps(bag: Path, out: Path, detector_args: dict) -> tuple[dict, dict]:
-    from mcap.reader import make_reader
-    from mcap_ros2.decoder import DecoderFactory
-
-    from costmap.model import load_model
-    from socialnav.pipeline import replay_recording
-    from socialnav.runtime import make_detector
-
-    replay_recording([bag], out, make_detector(**detector_args), load_model(), progress=False)
-    (mcap_file,) = (out / "bag").glob("*.mcap")
-    grids, people = {}, {}
-    with open(mcap_file, "rb") as f:
-        for _, c, _, m in make_reader(
-            f, decoder_factories=[DecoderFactory()]
-        ).iter_decoded_messages():
-            ns = m.header.stamp.sec * 10**9 + m.header.stamp.nanosec
-            if c.topic == "/social_costmap":
-                grids[ns] = m
-            else:
-                people[ns] = np.array([[p.position.x, p.position.y] for p in m.poses]).reshape(
-                    -1, 2
-                )
-    return grids, people
-
-
-def assert_live_equals_replay(live: dict, bag: Path, out: Path, det: dict) -> tuple[dict, dict]:
-    """A node's 30 published maps (a player's OUT.json) equal ``socialnav replay``'s on the same
-    recording, cell for cell, with the same people; returns the node's maps and people."""
-    assert len(live["images"]) == 30
-    live_grids = {int(k): v for k, v in live["costmaps"].items()}
-    live_people = {int(k): np.array(v).reshape(-1, 2) for k, v in live["people"].items()}
-    assert sorted(live_grids) == live["images"]  # a cost map for every frame, at its stamp
-    grids, people = _replay_costmaps(bag, out, det)
-    assert sorted(grids) == sorted(live_grids)
-    for ns, g in grids.items():
-        lg = live_grids[ns]
-        assert lg["frame_id"] == g.header.frame_id == "odom"
-        assert (lg["width"], lg["height"]) == (120, 120)
-        assert lg["resolution"] == pytest.approx(0.2)
-        assert lg["origin"] == pytest.approx([g.info.origin.position.x, g.info.origin.position.y])
-        # the same messages through the same pairing and FrameProcessor: cell for cell
-        assert np.array_equal(np.array(lg["data"], dtype=np.int8), np.asarray(g.data, np.int8))
-        np.testing.assert_allclose(live_people[ns], people[ns], atol=1e-9)
-    return live_grids, live_people
 
 
 @pytest.mark.skipif(not _debian_ros1(), reason="Debian's ROS 1 packages (rosmaster, rospy) absent")
@@ -469,7 +424,7 @@ def test_the_live_schedule_halves_the_full_size_rate_when_the_detector_falls_beh
     from collections import Counter
     from types import SimpleNamespace
 
-    import socialnav.live as live
+    import socialnav.live.node as live
 
     clock = [0.0]
     monkeypatch.setattr(live.time, "monotonic", lambda: clock[0])

@@ -9,25 +9,13 @@ import pytest
 
 from bags.errors import BagError
 from costmap.model import load_model
-from perception.detector import Detections
 from perception.localize import LocalizeConfig
 from socialnav.cli import main
 from socialnav.config import Config
-from socialnav.pipeline import ReplayError, replay_recording
+from socialnav.pipeline import ReplayError
+from socialnav.replay.recording import replay_recording
 from tests.bags.conftest import write_recording
-
-
-class NoPeople:
-    def detect(self, rgb):
-        return Detections.empty()
-
-
-class OnePerson:
-    """A box over the whole (tiny) test image: depth 1 + k m, straight ahead."""
-
-    def detect(self, rgb):
-        h, w = rgb.shape[:2]
-        return Detections(np.array([[0.0, 0.0, w, h]]), np.array([0.9]))
+from tests.helpers import NoPeople, OnePerson
 
 
 @pytest.fixture(scope="module")
@@ -220,7 +208,7 @@ def test_goal_option_overrides_the_recording(tmp_path, model):
 def test_several_recordings_in_parallel(tmp_path, capsys):
     # two spawned processes, each with the real detector (a fork could hang on a lock held by
     # one of this process's threads)
-    import socialnav.replay as rp
+    import socialnav.replay.collection as rp
 
     a = write_recording(tmp_path / "a", "mcap", n=3)
     b = write_recording(tmp_path / "b.bag", "ros1", n=3)
@@ -251,7 +239,7 @@ def _collection(root):
 
 
 def test_recordings_are_found_in_a_folder_tree(tmp_path):
-    from socialnav.replay import find_recordings
+    from socialnav.replay.collection import find_recordings
 
     root = _collection(tmp_path / "recs")
     found = find_recordings([root])
@@ -273,7 +261,7 @@ def test_recordings_are_found_in_a_folder_tree(tmp_path):
 
 
 def test_a_folder_replays_into_a_mirrored_tree_and_resumes(tmp_path, monkeypatch, capsys):
-    import socialnav.replay as rp
+    import socialnav.replay.collection as rp
     import socialnav.runtime as runtime
 
     monkeypatch.setattr(runtime, "make_detector", lambda *a, **k: NoPeople())
@@ -336,7 +324,7 @@ def test_one_recording_replayed_twice_is_done_before(tmp_path, monkeypatch, caps
 
 
 def test_table_rows_format():
-    from socialnav.replay import format_table
+    from socialnav.replay.collection import format_table
 
     rows = [
         {
@@ -382,7 +370,7 @@ def test_real_hsr_recording_with_a_calibration_file(tmp_path, capsys):
 
 def test_goal_outside_the_grid_is_ignored_and_said_once(tmp_path, model, capsys):
     # 40 m away: the network cannot see it; maps as without a goal, the rerun path skipped
-    from socialnav.viz import RerunSink
+    from socialnav.viz.rerun_sink import RerunSink
 
     bag = write_recording(tmp_path / "rec", "mcap", n=3)
     sink = RerunSink(tmp_path / "r.rrd", "far")

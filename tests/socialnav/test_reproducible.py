@@ -12,7 +12,7 @@ import pytest
 
 from socialnav.cli import main
 from socialnav.config import Config
-from socialnav.replay import LocalRunner, find_recordings, run_replays
+from socialnav.replay.collection import LocalRunner, find_recordings, run_replays
 from tests.bags.conftest import write_recording
 
 CFG = Config(precision="fp32")  # the same detector on every CPU that runs this
@@ -90,7 +90,7 @@ def test_a_killed_worker_fails_its_recording_alone_and_a_rerun_redoes_only_it(
 def quick(monkeypatch):
     """Replays without a real detector (the summaries, not the detections, are tested)."""
     import socialnav.runtime as runtime
-    from tests.socialnav.test_replay import NoPeople
+    from tests.helpers import NoPeople
 
     monkeypatch.setattr(runtime, "make_detector", lambda *a, **k: NoPeople())
 

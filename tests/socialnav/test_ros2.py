@@ -12,6 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from tests.helpers import assert_live_equals_replay
 from tests.middleware import (
     ROOT,
     in_network_of,
@@ -20,7 +21,6 @@ from tests.middleware import (
     ros2_env,
     ros2_python,
 )
-from tests.socialnav.test_live import assert_live_equals_replay
 
 PY = ros2_python()
 PLAYER = ROOT / "scripts" / "ros2_play.py"

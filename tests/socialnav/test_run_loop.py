@@ -17,7 +17,8 @@ from perception.backends import AlternatingDetector
 from perception.detector import Detections
 from perception.localize import LocalizeConfig
 from socialnav.config import Config
-from socialnav.pipeline import FrameProcessor, replay_recording, run_frames
+from socialnav.pipeline import FrameProcessor, run_frames
+from socialnav.replay.recording import replay_recording
 from tests.bags.conftest import write_recording
 
 

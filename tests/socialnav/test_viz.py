@@ -14,10 +14,11 @@ from costmap.model import load_model
 from perception.detector import Detections
 from perception.localize import LocalizeConfig
 from socialnav.config import Config
-from socialnav.pipeline import FrameResult, replay_recording
-from socialnav.viz import DEPTH_EVERY, DEPTH_SCALE, PATH_PERIOD_S, RerunSink, blueprint
+from socialnav.pipeline import FrameResult
+from socialnav.replay.recording import replay_recording
+from socialnav.viz.rerun_sink import DEPTH_EVERY, DEPTH_SCALE, PATH_PERIOD_S, RerunSink, blueprint
 from tests.bags.conftest import write_recording
-from tests.socialnav.test_replay import OnePerson
+from tests.helpers import OnePerson
 from tracking.tracker import Track
 
 SEC = 1_000_000_000

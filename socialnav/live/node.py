@@ -4,7 +4,8 @@ Subscribes to the head camera (colour, depth, camera_info), the laser scan, TF a
 publishes, for every processed frame, the social cost map (nav_msgs/OccupancyGrid, int8 0..100,
 in the world frame, stamped with the image's stamp) and the people it was made from
 (geometry_msgs/PoseArray). The core here is shared: the ROS client library is an adapter
-(``socialnav.ros1``: rospy; ``socialnav.ros2``: rclpy) that subscribes, publishes and logs.
+(``socialnav.live.ros1``: rospy; ``socialnav.live.ros2``: rclpy) that subscribes, publishes and
+logs through ``socialnav.live.protocol.Middleware``.
 Subscriber callbacks only hand messages to a ``MessageSync``; the main thread takes the newest
 ready frame (as soon as TF places its camera and its scan is decided), runs it through the
 replay's ``FrameProcessor`` in ``pipeline.run_frames``, and publishes. Frames it cannot keep up
@@ -18,9 +19,8 @@ from __future__ import annotations
 import signal
 import threading
 import time
-from collections.abc import Callable, Iterator
-from pathlib import Path
-from typing import Any, Protocol
+from collections.abc import Iterator
+from typing import Any
 
 import numpy as np
 
@@ -28,58 +28,14 @@ from bags.frames import SensorFrame
 from bags.reader import TopicMap
 from costmap.grid import GRID, INPUT_CHANNELS
 from socialnav.config import Config
+from socialnav.live.protocol import ROLE_TYPES, LiveError, Middleware
 
-__all__ = ["ROLE_TYPES", "LiveError", "Middleware", "message_type", "run_live"]
-
-#: The message type each role's topic carries (images: or CompressedImage, see message_type).
-ROLE_TYPES = {
-    "rgb": "sensor_msgs/msg/Image",
-    "depth": "sensor_msgs/msg/Image",
-    "camera_info": "sensor_msgs/msg/CameraInfo",
-    "scan": "sensor_msgs/msg/LaserScan",
-    "tf": "tf2_msgs/msg/TFMessage",
-    "tf_static": "tf2_msgs/msg/TFMessage",
-    "goal": "geometry_msgs/msg/PoseStamped",
-}
-
-
-def message_type(role: str, topic: str) -> str:
-    """The type of a role's topic: CompressedImage for ``…/compressed[Depth]`` images."""
-    if role in ("rgb", "depth") and topic.endswith(("/compressed", "/compressedDepth")):
-        return "sensor_msgs/msg/CompressedImage"
-    return ROLE_TYPES[role]
-
+__all__ = ["run_live"]
 
 #: After this long without a frame the node says what it waits for (again every as long).
 QUIET_S = 5.0
 #: A status line this often.
 STATUS_S = 10.0
-
-
-class LiveError(Exception):
-    """The node cannot start or cannot go on (printed as one line by the CLI)."""
-
-
-class Middleware(Protocol):
-    """What the core needs of a ROS client library (``socialnav.ros1``, ``socialnav.ros2``)."""
-
-    ros1: bool
-    factory: Any  # bags.messages.MessageFactory of the library's classes
-
-    def subscribe(self, role: str, topic: str, callback: Callable[[Any], None]) -> None: ...
-
-    def publisher(self, topic: str, kind: str) -> Callable[[Any], None]: ...
-
-    def ok(self) -> bool: ...
-
-    def info(self, text: str) -> None: ...
-
-    def warn(self, text: str) -> None: ...
-
-    def check(self) -> None:
-        """Raise LiveError when the middleware is gone for good (ROS 1: the master)."""
-
-    def close(self) -> None: ...
 
 
 def _warm_up(detector: Any, model: Any, shape: tuple[int, int] = (480, 640)) -> None:
@@ -241,10 +197,10 @@ class _Schedule:
 
 def _middleware(ros1: bool, cfg: Config, ros_args: list[str], name: str) -> tuple[Any, Config]:
     if ros1:
-        from socialnav.ros1 import Ros1
+        from socialnav.live.ros1 import Ros1
 
         return Ros1(name, ros_args), cfg
-    from socialnav.ros2 import Ros2
+    from socialnav.live.ros2 import Ros2
 
     mw = Ros2(name, ros_args)
     try:
@@ -276,7 +232,7 @@ def run_live(
     from perception.errors import PerceptionError
     from socialnav.config import ConfigError
     from socialnav.pipeline import FrameProcessor, ReplayError, calibration_file, run_frames
-    from socialnav.runtime import load_runtime
+    from socialnav.runtime import load_runtime, rerun_sink
 
     if cfg.rerun is not None and not (cfg.rerun.endswith(".rrd") or cfg.rerun_viewer):
         msg = f"rerun: a .rrd file name or a viewer address (rerun+http://…), not {cfg.rerun!r}"
@@ -318,16 +274,8 @@ def run_live(
             robot_frame=None if calibration is not None else cfg.robot_frame,
         )
         sinks.append(_Publish(mw, cfg))
-        if cfg.rerun is not None:
-            from socialnav.viz import DEPTH_MODES, RerunSink
-
-            every, scale = DEPTH_MODES[cfg.rerun_depth]
-            if cfg.rerun_viewer:
-                rerun = RerunSink(
-                    None, node_name, url=cfg.rerun, depth_every=every, depth_scale=scale
-                )
-            else:
-                rerun = RerunSink(Path(cfg.rerun), node_name, depth_every=every, depth_scale=scale)
+        rerun = rerun_sink(cfg, node_name)
+        if rerun is not None:
             sinks.append(rerun)
         sinks.append(_Status(mw, sync, proc))
         schedule = _Schedule(detector, proc, mw)

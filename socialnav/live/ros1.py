@@ -1,4 +1,4 @@
-"""The ROS 1 adapter of ``socialnav.live`` (rospy): subscriptions, latched publishers, logging.
+"""The ROS 1 adapter of ``socialnav.live.node`` (rospy): subscriptions, latched publishers, logging.
 
 rospy comes from the ROS install, or else from Debian's ROS 1 packages (appended after this
 environment's own packages, so that they never shadow them: Debian's numpy is older).
@@ -13,7 +13,7 @@ from pathlib import Path
 from typing import Any
 
 from bags.messages import MessageFactory
-from socialnav.live import LiveError, message_type
+from socialnav.live.protocol import LiveError, message_type
 
 __all__ = ["Ros1"]
 
@@ -51,7 +51,7 @@ def message_class(factory: MessageFactory, role: str, topic: str) -> type:
 
 
 class Ros1:
-    """A rospy node (``socialnav.live.Middleware``).
+    """A rospy node (``socialnav.live.node.Middleware``).
 
     Args:
         name: the node's name.

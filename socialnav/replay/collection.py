@@ -6,7 +6,7 @@ for recordings. Outputs mirror the input tree under ``--out``: one recording giv
 into ``--out`` itself; a folder's recordings go to ``OUT/<path inside the folder>/``; with several
 PATHs each goes under its own name. A recording whose outputs are complete (its ``summary.json``
 is there; outputs are published atomically) and were made from the same input files,
-configuration and weights (``socialnav.provenance``) is skipped on a re-run unless ``force``;
+configuration and weights (``socialnav.replay.provenance``) is skipped on a re-run unless ``force``;
 one made otherwise is replayed again and the table says why; a ``summary.json`` socialnav did
 not write stops the run before any work. One that fails, or whose worker process dies, does not
 stop the others; at the end a table on the terminal and ``OUT/index.json`` list every recording
@@ -26,15 +26,17 @@ from typing import Any
 
 from bags.errors import BagError
 from socialnav.config import Config
-from socialnav.provenance import change, provenance, read_summary
+from socialnav.replay.provenance import change, provenance, read_summary
 
 __all__ = [
     "Found",
+    "Job",
     "LocalRunner",
     "ReplayWorker",
     "find_recordings",
     "format_summary",
     "format_table",
+    "rrd_path",
     "run_replays",
 ]
 
@@ -153,7 +155,7 @@ def find_recordings(paths: Sequence[Path], exclude: Path | None = None) -> list[
 # --------------------------------------------------------------------------- one recording
 
 
-def _rrd_path(rerun: Path, found: Found, several: bool) -> Path:
+def rrd_path(rerun: Path, found: Found, several: bool) -> Path:
     """``FILE.rrd`` for one recording; ``FILE-<name>.rrd`` each with several; a folder: inside
     it, ``<name>.rrd`` mirroring the recordings' output folders."""
     if rerun.suffix != ".rrd":
@@ -162,7 +164,7 @@ def _rrd_path(rerun: Path, found: Found, several: bool) -> Path:
 
 
 @dataclass(frozen=True)
-class _Job:
+class Job:
     """One recording's replay (picklable, for worker processes and Ray actors)."""
 
     found: Found
@@ -190,27 +192,21 @@ class ReplayWorker:
             self._loaded = (rt.detector, rt.model)
         return self._loaded
 
-    def replay(self, job: _Job) -> dict[str, Any]:
+    def replay(self, job: Job) -> dict[str, Any]:
         """The recording's summary, with ``output`` (and ``rerun``); ``error`` when it failed."""
-        from socialnav.pipeline import ReplayError, replay_recording
+        from socialnav.pipeline import ReplayError
+        from socialnav.replay.recording import replay_recording
+        from socialnav.runtime import rerun_sink
 
         cfg, found = self.cfg, job.found
         sink = None
         rrd = None
         try:
             detector, model = self._load()
-            if cfg.rerun is not None:
-                from socialnav.viz import DEPTH_MODES, RerunSink
-
-                every, scale = DEPTH_MODES[cfg.rerun_depth]
-                if "://" in cfg.rerun:
-                    sink = RerunSink(
-                        None, found.name, url=cfg.rerun, depth_every=every, depth_scale=scale
-                    )
-                else:
-                    rrd = _rrd_path(Path(cfg.rerun), found, job.several)
-                    rrd.parent.mkdir(parents=True, exist_ok=True)
-                    sink = RerunSink(rrd, found.name, depth_every=every, depth_scale=scale)
+            if cfg.rerun is not None and "://" not in cfg.rerun:
+                rrd = rrd_path(Path(cfg.rerun), found, job.several)
+                rrd.parent.mkdir(parents=True, exist_ok=True)
+            sink = rerun_sink(cfg, found.name, rrd)
             job.out.parent.mkdir(parents=True, exist_ok=True)
             summary = replay_recording(
                 list(found.parts),
@@ -353,7 +349,7 @@ def format_summary(s: dict[str, Any]) -> str:
 # --------------------------------------------------------------------------- many recordings
 
 
-Runner = Callable[[list[_Job], Config], Iterable[tuple[_Job, dict[str, Any]]]]
+Runner = Callable[[list[Job], Config], Iterable[tuple[Job, dict[str, Any]]]]
 
 
 class LocalRunner:
@@ -370,7 +366,7 @@ class LocalRunner:
         self.jobs = jobs
         self.pids: dict[str, int] = {}
 
-    def __call__(self, work: list[_Job], cfg: Config) -> Iterator[tuple[_Job, dict[str, Any]]]:
+    def __call__(self, work: list[Job], cfg: Config) -> Iterator[tuple[Job, dict[str, Any]]]:
         if self.jobs <= 1 or len(work) <= 1:
             worker = ReplayWorker(cfg, progress=True, quiet=False)
             for j in work:
@@ -378,7 +374,7 @@ class LocalRunner:
             return
         yield from self._pool(work, cfg)
 
-    def _pool(self, work: list[_Job], cfg: Config) -> Iterator[tuple[_Job, dict[str, Any]]]:
+    def _pool(self, work: list[Job], cfg: Config) -> Iterator[tuple[Job, dict[str, Any]]]:
         from multiprocessing.connection import Connection, wait
 
         from hw import cpu_info
@@ -388,7 +384,7 @@ class LocalRunner:
         ctx = multiprocessing.get_context("spawn")
         cpus = max(1, cpu_info().cpus // self.jobs)  # the machine's CPUs shared out
         todo = list(reversed(work))
-        busy: dict[Connection, tuple[Any, _Job]] = {}  # connection → (process, job)
+        busy: dict[Connection, tuple[Any, Job]] = {}  # connection → (process, job)
 
         def start() -> None:
             here, there = ctx.Pipe()
@@ -451,7 +447,7 @@ def run_replays(
     Rows (also written to ``out/index.json`` unless a single recording was given) hold the
     recording's name and parts, its output folder, ``status`` (ok, recovered, failed, done
     before) and, but for failures, duration, frames processed, people tracked and fps; failures
-    carry ``error``. ``runner`` runs the jobs elsewhere (``socialnav.cluster.ray_runner``).
+    carry ``error``. ``runner`` runs the jobs elsewhere (``socialnav.replay.cluster.ray_runner``).
 
     Raises:
         ValueError: see ``find_recordings``.
@@ -462,7 +458,7 @@ def run_replays(
     found = find_recordings(paths, exclude=out)
     several = len(found) > 1 or found[0].rel != Path(".")
     rows: dict[Path, dict[str, Any]] = {}
-    work: list[_Job] = []
+    work: list[Job] = []
     redo: dict[Path, str] = {}
     for f in found:
         dest = out / f.rel
@@ -474,7 +470,7 @@ def run_replays(
                 rows[f.rel] = _row(f, dest, summary, "done before")
                 continue
             redo[f.rel] = why
-        work.append(_Job(f, dest, force or f.rel in redo, several))
+        work.append(Job(f, dest, force or f.rel in redo, several))
     if several:
         out.mkdir(parents=True, exist_ok=True)
     total_frames = 0

@@ -32,14 +32,15 @@ from pathlib import Path
 from typing import Any
 
 from socialnav.config import Config
-from socialnav.replay import ReplayWorker, Runner, _Job
+from socialnav.errors import SocialnavError
+from socialnav.replay.collection import Job, ReplayWorker, Runner
 
 __all__ = ["ClusterError", "actor_plan", "ray_runner"]
 
 INSTALL = "pip install 'socialnav[cluster]'"
 
 
-class ClusterError(Exception):
+class ClusterError(SocialnavError):
     """Ray is missing or the cluster cannot be reached (one line for the user)."""
 
 
@@ -55,10 +56,10 @@ class _Actor:
     def sees(self, marker: str) -> bool:
         return Path(marker).is_file()
 
-    def replay_in_place(self, job: _Job) -> dict[str, Any]:
+    def replay_in_place(self, job: Job) -> dict[str, Any]:
         return self.worker.replay(job)
 
-    def replay_and_return(self, job: _Job) -> tuple[dict[str, Any], bytes | None]:
+    def replay_and_return(self, job: Job) -> tuple[dict[str, Any], bytes | None]:
         """Replay into a temporary folder; the summary and the outputs as a tar archive."""
         with tempfile.TemporaryDirectory(prefix="socialnav-ray-") as tmp:
             local = Path(tmp) / "out"
@@ -81,7 +82,7 @@ class _Actor:
             return summary, buf.getvalue()
 
 
-def _unpack(archive: bytes, job: _Job, rerun: str | None, summary: dict[str, Any]) -> None:
+def _unpack(archive: bytes, job: Job, rerun: str | None, summary: dict[str, Any]) -> None:
     """Put a returned archive's outputs at ``job.out`` (staged beside it, then renamed)."""
     from bags.writer import publish, staging_dir
 
@@ -94,9 +95,9 @@ def _unpack(archive: bytes, job: _Job, rerun: str | None, summary: dict[str, Any
         (stage / "out").rename(stage / job.out.name)
         rrds = sorted((stage / "rrd").rglob("*.rrd")) if (stage / "rrd").is_dir() else []
         if rrds and rerun is not None:
-            from socialnav.replay import _rrd_path
+            from socialnav.replay.collection import rrd_path
 
-            dest = _rrd_path(Path(rerun), job.found, job.several)
+            dest = rrd_path(Path(rerun), job.found, job.several)
             dest.parent.mkdir(parents=True, exist_ok=True)
             shutil.move(str(rrds[0]), dest)
             summary["rerun"] = str(dest)
@@ -161,7 +162,7 @@ def ray_runner(address: str | None, *, actors: int | None = None, threads: int =
         threads: torch threads (and Ray CPUs) per actor.
     """
 
-    def run(work: list[_Job], cfg: Config) -> Iterable[tuple[_Job, dict[str, Any]]]:
+    def run(work: list[Job], cfg: Config) -> Iterable[tuple[Job, dict[str, Any]]]:
         return _run(work, cfg, address, actors, threads)
 
     return run
@@ -198,8 +199,8 @@ def actor_plan(
 
 
 def _run(
-    work: list[_Job], cfg: Config, address: str | None, actors: int | None, threads: int
-) -> Iterator[tuple[_Job, dict[str, Any]]]:
+    work: list[Job], cfg: Config, address: str | None, actors: int | None, threads: int
+) -> Iterator[tuple[Job, dict[str, Any]]]:
     if not work:
         return
     ray = _connect(address)
@@ -221,7 +222,7 @@ def _run(
             marker.unlink()
         rerun = cfg.rerun
         todo = [replace(j, out=j.out.resolve()) for j in reversed(work)]
-        running: dict[Any, tuple[Any, _Job]] = {}
+        running: dict[Any, tuple[Any, Job]] = {}
 
         def submit(actor: Any) -> None:
             job = todo.pop()

@@ -21,6 +21,7 @@ from pathlib import Path
 from typing import Any
 
 from socialnav.config import Config
+from socialnav.errors import SocialnavError
 
 __all__ = ["ForeignSummaryError", "change", "provenance", "read_summary"]
 
@@ -28,7 +29,7 @@ __all__ = ["ForeignSummaryError", "change", "provenance", "read_summary"]
 _NOT_OUTPUTS = frozenset({"threads", "rerun", "rerun_depth", "max_wait_ms"})
 
 
-class ForeignSummaryError(Exception):
+class ForeignSummaryError(SocialnavError):
     """A ``summary.json`` that socialnav did not write (one line for the user)."""
 
 

@@ -1,4 +1,4 @@
-"""The ROS 2 adapter of ``socialnav.live`` (rclpy): parameters, QoS, an executor thread.
+"""The ROS 2 adapter of ``socialnav.live.node`` (rclpy): parameters, QoS, an executor thread.
 
 - Parameters: every option of ``socialnav.config`` is a declared ROS parameter of the same name
   (``topics.rgb`` … for the topic overrides), so ``--ros-args -p every:=2`` and
@@ -29,7 +29,7 @@ from typing import Any
 
 from bags.messages import MessageFactory
 from socialnav.config import KEYS, Config, ConfigError
-from socialnav.live import ROLE_TYPES, LiveError, message_type
+from socialnav.live.protocol import ROLE_TYPES, LiveError, message_type
 
 __all__ = ["Ros2"]
 
@@ -48,7 +48,7 @@ def _import_rclpy() -> Any:
 
 
 class Ros2:
-    """An rclpy node (``socialnav.live.Middleware``).
+    """An rclpy node (``socialnav.live.node.Middleware``).
 
     Args:
         name: the node's default name (``--ros-args -r __node:=NAME`` renames it).
@@ -166,17 +166,10 @@ class Ros2:
                 reliability=ReliabilityPolicy.RELIABLE,
                 durability=DurabilityPolicy.TRANSIENT_LOCAL,
             )
-        if role in ("tf", "goal"):
-            # /tf best effort: no stall behind a lost sample (the module's docstring)
-            kind = ReliabilityPolicy.BEST_EFFORT if role == "tf" else ReliabilityPolicy.RELIABLE
-            return QoSProfile(depth=100, history=HistoryPolicy.KEEP_LAST, reliability=kind)
-        # sensors: best effort matches reliable and best-effort publishers alike
-        return QoSProfile(
-            depth=5 if role in ("rgb", "depth") else 20,
-            history=HistoryPolicy.KEEP_LAST,
-            reliability=ReliabilityPolicy.BEST_EFFORT,
-            durability=DurabilityPolicy.VOLATILE,
-        )
+        # /tf best effort: no stall behind a lost sample (the module's docstring); the sensors
+        # are subscribed as their publisher offers them (``subscribe``), not here
+        kind = ReliabilityPolicy.BEST_EFFORT if role == "tf" else ReliabilityPolicy.RELIABLE
+        return QoSProfile(depth=100, history=HistoryPolicy.KEEP_LAST, reliability=kind)
 
     def subscribe(self, role: str, topic: str, callback: Callable[[Any], None]) -> None:
         name = message_type(role, topic)
