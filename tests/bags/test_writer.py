@@ -80,4 +80,3 @@ def test_the_topics_are_the_configured_ones(tmp_path):
     with open(mcap_file, "rb") as f:
         topics = [c.topic for _, c, _ in make_reader(f).iter_messages()]
     assert topics == ["/robot/social", "/robot/people"]
-
