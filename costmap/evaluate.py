@@ -270,7 +270,7 @@ def quick_success(net: torch.nn.Module, n: int = 100) -> dict[str, float]:
     closed as ``CostModel`` closes it."""
     from costmap.io import load_test_set
     from costmap.model import CLOSING, ClosedNet
-    from costmap.scenes import TEST_SETS
+    from costmap.scene_params import TEST_SETS
 
     closed = ClosedNet(net, CLOSING)
     metrics = {}

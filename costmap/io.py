@@ -15,8 +15,10 @@ from pathlib import Path
 import numpy as np
 
 from costmap.errors import SceneError
+from costmap.generators import generate_test_set
 from costmap.grid import GRID, GridSpec
-from costmap.scenes import TEST_SETS, Scene, generate_test_set
+from costmap.scene_params import TEST_SETS
+from costmap.scenes import Scene
 
 __all__ = [
     "TEST_SET_DIR",

@@ -31,18 +31,12 @@ from torch.nn import functional as F
 from torch.nn.parallel import DistributedDataParallel
 
 from costmap.errors import TrainingError
+from costmap.generators import training_scene
 from costmap.grid import GRID, INPUT_CHANNELS, GridSpec, rasterize
 from costmap.model import save_weights
 from costmap.nets import build, count_parameters
-from costmap.scenes import (
-    DEFAULT_MIXTURE,
-    MIXTURES,
-    LabelConfig,
-    Scene,
-    label,
-    queue_polyline,
-    training_scene,
-)
+from costmap.scene_params import DEFAULT_MIXTURE, MIXTURES
+from costmap.scenes import LabelConfig, Scene, label, queue_polyline
 
 __all__ = [
     "PRECISIONS",
@@ -96,7 +90,7 @@ class TrainConfig:
         mouth_weight: extra loss weight on the free cells of a queue's entrance (within
             ``mouth_radius`` of the walls' open end), where a false cap makes the goal unreachable.
         mouth_radius: size of that region [m].
-        mixture: the training scenes (``costmap.scenes.MIXTURES``): ``limits`` (the shipped
+        mixture: the training scenes (``costmap.scene_params.MIXTURES``): ``limits`` (the shipped
             weights: sparse and curved queues, groups by the goal added) or ``paper`` (the
             paper's families only).
         precision: ``"bf16"`` runs the network's forward pass under bfloat16 autocast (weights,

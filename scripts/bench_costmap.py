@@ -13,11 +13,12 @@ import numpy as np
 import torch
 
 from costmap.evaluate import plan_scene
+from costmap.generators import training_scene
 from costmap.grid import rasterize
 from costmap.io import load_test_set
 from costmap.model import CostModel, load_model
 from costmap.nets import build
-from costmap.scenes import label, training_scene
+from costmap.scenes import label
 
 
 def _median_ms(fn, n: int, warmup: int = 20) -> float:

@@ -61,7 +61,7 @@ def _cmd_eval(args: argparse.Namespace) -> int:
     from costmap.evaluate import evaluation_table, run_evaluation
     from costmap.model import DEFAULT_WEIGHTS, load_model
     from costmap.planner import PlannerConfig
-    from costmap.scenes import SET_GROUPS
+    from costmap.scene_params import SET_GROUPS
 
     if args.cost_weight is not None and not 0 <= args.cost_weight < math.inf:
         raise UserError(f"--cost-weight must be finite and ≥ 0, got {args.cost_weight}")
@@ -417,7 +417,7 @@ def _parser() -> argparse.ArgumentParser:
     c.add_argument("--model", help="weights (.safetensors); default: the shipped model")
     c.set_defaults(func=_cmd_costmap)
 
-    from costmap.scenes import DEFAULT_MIXTURE, MIXTURES, SET_GROUPS, TEST_SETS
+    from costmap.scene_params import DEFAULT_MIXTURE, MIXTURES, SET_GROUPS, TEST_SETS
 
     e = sub.add_parser("eval", help="success rates on the paper's test sets and past its limits")
     e.add_argument(

@@ -4,7 +4,8 @@ import pytest
 from costmap.evaluate import check_path, check_straight_line, evaluate_costs
 from costmap.grid import GRID
 from costmap.io import load_test_set
-from costmap.scenes import TEST_SETS, Scene, label
+from costmap.scene_params import TEST_SETS
+from costmap.scenes import Scene, label
 
 QUEUE = Scene(np.array([[1.0, 0.0], [2.0, 0.0], [3.0, 0.0]]), np.array([0.0, 0.0]), (0, 1, 2))
 PAIR = Scene(np.array([[0.0, 2.0], [0.0, 4.0]]), np.array([5.0, 3.0]), (), ((0, 1),))

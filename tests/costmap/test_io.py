@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 from costmap.errors import SceneError
+from costmap.generators import generate_test_set
 from costmap.io import (
     load_test_set,
     parse_scene_line,
@@ -11,7 +12,7 @@ from costmap.io import (
     read_test_set,
     write_test_set,
 )
-from costmap.scenes import TEST_SETS, generate_test_set
+from costmap.scene_params import TEST_SETS
 
 
 @pytest.mark.parametrize("name", list(TEST_SETS))

@@ -2,6 +2,7 @@ import numpy as np
 import pytest
 
 from costmap.errors import SceneError
+from costmap.generators import _reads_as_queue, generate_test_set, sample_scene, training_scene
 from costmap.geometry import (
     convex_region,
     densify,
@@ -11,22 +12,15 @@ from costmap.geometry import (
     region_distance,
 )
 from costmap.grid import GRID
-from costmap.scenes import (
+from costmap.scene_params import (
     MIXTURES,
     SET_GROUPS,
     TEST_SETS,
     GroupParams,
-    LabelConfig,
     QueueParams,
-    Scene,
     SceneParams,
-    _reads_as_queue,
-    generate_test_set,
-    label,
-    queue_polyline,
-    sample_scene,
-    training_scene,
 )
+from costmap.scenes import LabelConfig, Scene, label, queue_polyline
 
 CFG = LabelConfig()
 

@@ -57,9 +57,10 @@ def recordings(tmp_path):
     return root
 
 
-@pytest.fixture
+@pytest.fixture(scope="module")
 def head():
-    """A one-node Ray cluster (2 CPUs) on loopback in a network namespace of its own."""
+    """A one-node Ray cluster (2 CPUs) on loopback in a network namespace of its own, shared by
+    this module's tests (ending one takes 30 s)."""
     if not private_network_works():
         pytest.skip("no private network namespace (unshare -n) here")
     temp = Path(tempfile.mkdtemp(prefix="/tmp/sn-ray-"))  # Ray's socket paths must stay short
