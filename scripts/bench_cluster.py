@@ -38,8 +38,8 @@ def main() -> None:
 
     print(f"cpu: {cpu_info().describe()}")  # figures differ by CPU class
 
-    from bags.sample import write_sample
-    from socialnav.sample import person_sprites
+    from sampleworld.sprites import person_sprites
+    from sampleworld.world import write_sample
 
     work = Path(tempfile.mkdtemp(prefix="/tmp/sn-bench-"))
     env = RAY_ENV

@@ -42,9 +42,9 @@ from tests.middleware import (  # noqa: E402 - the repository root first
 
 
 def _sample(ros1: bool, rate: float, tmp: Path) -> Path:
-    from bags.sample import write_sample
+    from sampleworld.sprites import person_sprites
+    from sampleworld.world import write_sample
     from socialnav.demo import sample_recording
-    from socialnav.sample import person_sprites
 
     if rate == 10.0:
         return sample_recording(ros1=ros1)

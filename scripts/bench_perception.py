@@ -22,12 +22,12 @@ import numpy as np
 from scipy.optimize import linear_sum_assignment
 
 from bags.reader import Recording
-from bags.sample import SampleWorld, read_ground_truth
 from perception.backends import make_backend
 from perception.localize import localize
 from perception.quantize import box_iou as iou
+from sampleworld.sprites import asset_path, person_sprites
+from sampleworld.world import SampleWorld, read_ground_truth
 from socialnav.demo import sample_recording
-from socialnav.sample import asset_path, person_sprites
 
 MAX_RANGE = 6.0  # people fully in view (SampleWorld.fully_in_view) within 6 m count for recall
 GHOST = 0.5

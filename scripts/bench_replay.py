@@ -23,15 +23,15 @@ from pathlib import Path
 
 import numpy as np
 
-from bags.sample import SampleWorld, read_ground_truth
 from costmap.evaluate import check_path, plan_scene
 from costmap.scenes import Scene
+from sampleworld.sprites import person_sprites
+from sampleworld.world import SampleWorld, read_ground_truth
 from socialnav.config import FULL_EVERY, Config
 from socialnav.demo import sample_recording
 from socialnav.pipeline import FrameResult
 from socialnav.replay.recording import replay_recording
 from socialnav.runtime import load_runtime
-from socialnav.sample import person_sprites
 
 MATCH = 0.6
 

@@ -20,8 +20,8 @@ import numpy as np
 from scipy.optimize import linear_sum_assignment
 
 from bags.reader import Recording
-from bags.sample import SampleWorld, read_ground_truth
 from calib.records import PersonObservation
+from sampleworld.world import SampleWorld, read_ground_truth
 from tracking.clearing import ClearingConfig, view_spots
 from tracking.tracker import Tracker
 
@@ -210,8 +210,8 @@ def main() -> None:
     from hw import cpu_info
 
     print(f"cpu: {cpu_info().describe()}")  # figures differ by CPU class
+    from sampleworld.sprites import person_sprites
     from socialnav.demo import sample_recording
-    from socialnav.sample import person_sprites
 
     # timed first: after a replay, the detector's and torch's thread pools keep spinning for a
     # while and would be timed too

@@ -219,8 +219,8 @@ def _cmd_replay(args: argparse.Namespace) -> int:
 
 
 def _cmd_sample_bag(args: argparse.Namespace) -> int:
-    from bags.sample import write_sample
-    from socialnav.sample import person_sprites
+    from sampleworld.sprites import person_sprites
+    from sampleworld.world import write_sample
 
     out = Path(args.out)
     if args.ros1 and out.suffix != ".bag":
@@ -243,7 +243,7 @@ def _cmd_quantize(args: argparse.Namespace) -> int:
 
     from perception.backends import ensure_int8, int8_folder
     from perception.weights import default_weights
-    from socialnav.sample import calibration_images
+    from sampleworld.sprites import calibration_images
 
     try:
         folder = int8_folder(default_weights())

@@ -114,9 +114,9 @@ DEMO_SCENES = _scenes()
 
 def sample_recording(ros1: bool = False) -> Path:
     """The cached sample recording (ROS 2, or with ``ros1`` a ROS 1 .bag), made on first use."""
-    from bags.sample import SAMPLE_VERSION, write_sample
     from perception.backends import cache_dir
-    from socialnav.sample import person_sprites
+    from sampleworld.sprites import person_sprites
+    from sampleworld.world import SAMPLE_VERSION, write_sample
 
     path = cache_dir() / "sample" / f"tiago_sample_v{SAMPLE_VERSION}{'.bag' if ros1 else ''}"
     if not path.exists():

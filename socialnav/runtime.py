@@ -85,10 +85,10 @@ def make_detector(
     on ``device`` (``cpu``, ``cuda``, ``cuda:N``; ``auto``: a CUDA GPU when there is one); with
     ``full_every`` > 1 it runs ``imgsz`` every ``full_every`` frames and ``fast_imgsz`` between.
     ``precision``: ``auto`` (INT8 where this CPU runs it, quantized on the sample world's
-    frames on first use: ``socialnav.sample.calibration_images``), ``fp32`` or ``int8``;
+    frames on first use: ``sampleworld.sprites.calibration_images``), ``fp32`` or ``int8``;
     ``threads``: OpenVINO's inference threads of each of ``streams`` streams."""
     from perception.backends import make_backend
-    from socialnav.sample import calibration_images
+    from sampleworld.sprites import calibration_images
 
     return make_backend(
         backend,

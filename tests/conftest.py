@@ -52,7 +52,7 @@ def _torch_threads() -> None:
 @pytest.fixture(scope="session")
 def sprites():
     """Persons cut out of ultralytics' bus.jpg by the real YOLOv8n."""
-    from socialnav.sample import person_sprites
+    from sampleworld.sprites import person_sprites
 
     return person_sprites()
 
@@ -60,7 +60,7 @@ def sprites():
 @pytest.fixture(scope="session")
 def sample_bag(tmp_path_factory, sprites):
     """The full sample recording (ROS 2), written once per test session."""
-    from bags.sample import write_sample
+    from sampleworld.world import write_sample
 
     return write_sample(tmp_path_factory.mktemp("sample") / "tiago_sample", sprites, progress=False)
 

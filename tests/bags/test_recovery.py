@@ -21,7 +21,7 @@ import pytest
 from bags.errors import BagError
 from bags.reader import Recording, SyncConfig
 from bags.recover import RecoveredWarning
-from bags.sample import Sprite, write_sample
+from sampleworld.world import Sprite, write_sample
 from tests.bags.conftest import MS, write_recording
 from tests.realdata import REAL
 

@@ -15,7 +15,7 @@ from perception.backends import (
 from perception.detector import Detections, UltralyticsDetector, is_device, resolve_device
 from perception.errors import DeviceError, WeightsError
 from perception.weights import YOLOV8N_SHA256, default_weights, sha256_of
-from socialnav.sample import asset_path
+from sampleworld.sprites import asset_path
 
 
 def _rgb(name):

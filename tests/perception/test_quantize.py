@@ -55,7 +55,7 @@ def _gate_failed(record: Path) -> Iterator[None]:
 
 
 def _photo(name: str) -> np.ndarray:
-    from socialnav.sample import asset_path
+    from sampleworld.sprites import asset_path
 
     return cv2.cvtColor(cv2.imread(str(asset_path(name))), cv2.COLOR_BGR2RGB)
 

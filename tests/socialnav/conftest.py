@@ -11,7 +11,7 @@ import pytest
 def collection(tmp_path_factory, sprites):
     """Sample-world recordings with people: ``site/plain`` and ``cut`` (its first 70 %), a ROS 1
     one and another world."""
-    from bags.sample import write_sample
+    from sampleworld.world import write_sample
 
     root = tmp_path_factory.mktemp("collection")
     write_sample(root / "cut", sprites, seed=0, duration=1.4, progress=False)

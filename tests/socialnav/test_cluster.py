@@ -226,7 +226,7 @@ def test_a_killed_actor_fails_its_recording_alone_and_a_rerun_redoes_only_it(
     import threading
     import time
 
-    from bags.sample import write_sample
+    from sampleworld.world import write_sample
 
     root = tmp_path / "recs"
     shutil.copytree(collection / "site", root)

@@ -316,7 +316,7 @@ def ros_master(tmp_path):
 
 @pytest.mark.skipif(not _debian_ros1(), reason="Debian's ROS 1 packages (rosmaster, rospy) absent")
 def test_ros1_node_on_a_real_master_matches_the_replay(tmp_path, sprites, ros_master):
-    from bags.sample import write_sample
+    from sampleworld.world import write_sample
 
     bag = write_sample(tmp_path / "sample.bag", sprites, ros1=True, duration=3.0, progress=False)
     det = {"backend": "pytorch", "imgsz": 320, "fast_imgsz": 320, "full_every": 1}

@@ -45,7 +45,7 @@ def test_outputs_are_the_same_alone_in_a_folder_in_any_order_and_in_processes(
 def test_a_killed_worker_fails_its_recording_alone_and_a_rerun_redoes_only_it(
     tmp_path, collection, sprites
 ):
-    from bags.sample import write_sample
+    from sampleworld.world import write_sample
 
     root = tmp_path / "recs"
     shutil.copytree(collection / "site", root)

@@ -85,7 +85,7 @@ class Node:
 @pytest.fixture(scope="module")
 def sample2(tmp_path_factory, sprites):
     """A 3 s ROS 2 sample recording (10 Hz)."""
-    from bags.sample import write_sample
+    from sampleworld.world import write_sample
 
     path = tmp_path_factory.mktemp("ros2") / "sample"
     return write_sample(path, sprites, duration=3.0, progress=False)
@@ -155,7 +155,7 @@ def test_ros2_parameters_and_params_file(tmp_path, sample2):
 
 
 def test_ros2_peer_restarts_and_camera_stops(tmp_path, sprites):
-    from bags.sample import write_sample
+    from sampleworld.world import write_sample
 
     bag = write_sample(tmp_path / "s8", sprites, duration=8.0, progress=False)
     params = tmp_path / "p.yaml"

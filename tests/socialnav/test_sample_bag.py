@@ -3,9 +3,9 @@
 import numpy as np
 
 from bags.reader import Recording
-from bags.sample import SampleWorld, read_ground_truth
 from perception.detector import UltralyticsDetector
 from perception.localize import localize
+from sampleworld.world import SampleWorld, read_ground_truth
 
 
 def test_real_detector_finds_the_people_in_view(sample_bag, sprites):

@@ -317,7 +317,7 @@ def test_blueprint_answers_what_where_whom():
 @pytest.fixture(scope="module")
 def sample_frames():
     """Six frames of the sample's scene at 15 s (a drawn person sprite): 640×480 with noise."""
-    from bags.sample import T0, SampleWorld, Sprite
+    from sampleworld.world import T0, SampleWorld, Sprite
 
     h, w = 300, 120
     yy, xx = np.mgrid[0:h, 0:w]

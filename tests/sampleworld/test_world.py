@@ -11,7 +11,10 @@ import numpy as np
 import pytest
 
 from bags.reader import Recording
-from bags.sample import (
+from calib.calibfile import body_rpy
+from calib.camera import depth_sigma
+from calib.floor import estimate_floor
+from sampleworld.world import (
     GOAL,
     GROUND_TRUTH_TOPIC,
     LEG_RADIUS,
@@ -21,9 +24,6 @@ from bags.sample import (
     read_ground_truth,
     write_sample,
 )
-from calib.calibfile import body_rpy
-from calib.camera import depth_sigma
-from calib.floor import estimate_floor
 
 
 def _sprite(h=300, w=120):

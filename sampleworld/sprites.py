@@ -12,9 +12,9 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from bags.sample import Sprite
 from perception.detector import Detector, UltralyticsDetector
-from socialnav.errors import SocialnavError
+from perception.errors import PerceptionError
+from sampleworld.world import Sprite
 
 __all__ = ["asset_path", "cut_out", "person_sprites"]
 
@@ -81,7 +81,7 @@ def person_sprites(detector: Detector | None = None, min_score: float = 0.5) -> 
         sprites.append(cut_out(rgb, box))
     if not sprites:
         msg = "no full-body person found in bus.jpg; the detector or its weights are wrong"
-        raise SocialnavError(msg)
+        raise PerceptionError(msg)
     return sprites
 
 
@@ -97,7 +97,7 @@ def calibration_images(
     world's camera with the sensor noise of seed 1, every ``every``-th frame (80 images); held
     out for the gate, seed 2's every ``held_out_every``-th frame from the 3rd on, and
     ultralytics' two real photographs (``bus.jpg``, ``zidane.jpg``)."""
-    from bags.sample import SampleWorld
+    from sampleworld.world import SampleWorld
 
     sprites = person_sprites()
     sets = []
