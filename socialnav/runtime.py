@@ -147,6 +147,6 @@ def rerun_sink(cfg: Config, name: str, path: Path | None = None) -> Any:
     from socialnav.viz.rerun_sink import DEPTH_MODES, RerunSink
 
     every, scale = DEPTH_MODES[cfg.rerun_depth]
-    if "://" in cfg.rerun:
+    if cfg.rerun_viewer:
         return RerunSink(None, name, url=cfg.rerun, depth_every=every, depth_scale=scale)
     return RerunSink(path or Path(cfg.rerun), name, depth_every=every, depth_scale=scale)

@@ -33,7 +33,7 @@ from typing import Any
 
 from socialnav.config import Config
 from socialnav.errors import SocialnavError
-from socialnav.replay.collection import Job, ReplayWorker, Runner
+from socialnav.replay.collection import Job, ReplayWorker, Runner, failure
 
 __all__ = ["ClusterError", "actor_plan", "ray_runner"]
 
@@ -65,7 +65,7 @@ class _Actor:
             local = Path(tmp) / "out"
             rerun = self.worker.cfg.rerun
             cfg = self.worker.cfg
-            if rerun is not None and "://" not in rerun:
+            if rerun is not None and not cfg.rerun_viewer:
                 # the rerun recording goes into the archive too, beside the outputs
                 self.worker.cfg = replace(cfg, rerun=str(Path(tmp) / "rrd"))
             try:
@@ -244,11 +244,12 @@ def _run(
                     _unpack(archive, job, rerun, summary)
                 summary["written_by"] = "worker" if shared else "driver"
             except ray.exceptions.RayActorError as err:
-                error = f"its Ray actor died while replaying it ({_line(err)})"
-                summary = {"recording": [str(p) for p in job.found.parts], "error": error}
+                summary = failure(
+                    job.found, f"its Ray actor died while replaying it ({_line(err)})"
+                )
                 actor = remote.remote(cfg, threads)  # the actor died: a fresh one goes on
             except (ray.exceptions.RayError, OSError) as err:
-                summary = {"recording": [str(p) for p in job.found.parts], "error": _line(err)}
+                summary = failure(job.found, _line(err))
             yield job, summary
             if todo:
                 submit(actor)

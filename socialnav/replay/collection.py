@@ -22,7 +22,7 @@ import sys
 from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 from bags.errors import BagError
 from socialnav.config import Config
@@ -33,6 +33,7 @@ __all__ = [
     "Job",
     "LocalRunner",
     "ReplayWorker",
+    "failure",
     "find_recordings",
     "format_summary",
     "format_table",
@@ -203,7 +204,7 @@ class ReplayWorker:
         rrd = None
         try:
             detector, model = self._load()
-            if cfg.rerun is not None and "://" not in cfg.rerun:
+            if cfg.rerun is not None and not cfg.rerun_viewer:
                 rrd = rrd_path(Path(cfg.rerun), found, job.several)
                 rrd.parent.mkdir(parents=True, exist_ok=True)
             sink = rerun_sink(cfg, found.name, rrd)
@@ -220,7 +221,7 @@ class ReplayWorker:
                 sink=sink,
             )
         except (BagError, ReplayError, ValueError, OSError) as err:
-            return {"recording": [str(p) for p in found.parts], "error": str(err)}
+            return failure(found, str(err))
         finally:
             if sink is not None:
                 sink.close()
@@ -230,6 +231,11 @@ class ReplayWorker:
         elif cfg.rerun is not None:
             summary["rerun"] = cfg.rerun
         return summary
+
+
+def failure(found: Found, error: str) -> dict[str, Any]:
+    """The summary of a recording that could not be replayed: its parts and the error."""
+    return {"recording": [str(p) for p in found.parts], "error": error}
 
 
 def _serve(conn: Any, cfg: Config, cpus: int) -> None:
@@ -403,24 +409,18 @@ class LocalRunner:
             busy[conn] = (proc, job)
             self.pids[job.found.name] = proc.pid
 
-        def busy_conn(ready: object) -> Connection:
-            assert isinstance(ready, Connection)  # wait() was given connections only
-            return ready
-
         try:
             for _ in range(min(self.jobs, len(work))):
                 start()
             while busy:
-                for ready in wait(list(busy)):
-                    conn = busy_conn(ready)
+                for conn in cast(list[Connection], wait(list(busy))):
                     proc, job = busy.pop(conn)
                     self.pids.pop(job.found.name, None)
                     try:
                         summary: dict[str, Any] = conn.recv()
                     except (EOFError, OSError):  # it died: its end of the pipe closed
                         proc.join()
-                        error = _death(proc.exitcode)
-                        yield job, {"recording": [str(p) for p in job.found.parts], "error": error}
+                        yield job, failure(job.found, _death(proc.exitcode))
                         if todo:
                             start()
                         continue
