@@ -185,8 +185,8 @@ def _rank_main(spec_file: str) -> None:
     torch.set_num_threads(1)
     tiny = TrainConfig(**spec["tiny"])
     d = Path(spec["dir"])
-    for name, port in zip(_RUNS, spec["ports"]):
-        os.environ["MASTER_PORT"] = str(port)
+    for name in _RUNS:
+        os.environ["MASTER_PORT"] = _run_port(d / f"{name}.port", rank)
         seen.clear()
         out = d / f"{'part' if name in ('part', 'resumed') else name}.safetensors"
         if name == "cli-budget":
@@ -201,20 +201,40 @@ def _rank_main(spec_file: str) -> None:
         torch.save({"state": nets[-1].state_dict(), "seen": seen}, d / f"{name}.{rank}.pt")
 
 
-def _free_ports(n: int) -> list[int]:
-    socks = [socket.socket() for _ in range(n)]
-    for s in socks:
-        s.bind(("127.0.0.1", 0))
-    ports = [s.getsockname()[1] for s in socks]
-    for s in socks:
-        s.close()
-    return ports
+def _run_port(file: Path, rank: int) -> str:
+    """The rendezvous port of one run: process 0 picks a free one just before it binds it and
+    writes it to ``file``; process 1 waits for the file. (Ports picked all at once in advance
+    could be taken meanwhile, e.g. by gloo's own connections, and process 0 then failed.)"""
+    import time
+
+    if rank == 0:
+        with socket.socket() as s:
+            s.bind(("127.0.0.1", 0))
+            port = str(s.getsockname()[1])
+        file.with_suffix(".tmp").write_text(port)
+        file.with_suffix(".tmp").replace(file)
+        return port
+    while not file.exists():
+        time.sleep(0.01)
+    return file.read_text()
+
+
+def _wait_all(procs: list[subprocess.Popen], timeout: float) -> None:
+    """Waits until every process has ended, or one failed, or ``timeout`` seconds passed."""
+    import time
+
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        codes = [p.poll() for p in procs]
+        if all(c == 0 for c in codes) or any(c not in (None, 0) for c in codes):
+            return
+        time.sleep(0.1)
 
 
 def test_two_processes_train_identically_reproducibly_and_resume(tmp_path):
     import json
 
-    spec = {"tiny": TINY.__dict__, "dir": str(tmp_path), "ports": _free_ports(len(_RUNS))}
+    spec = {"tiny": TINY.__dict__, "dir": str(tmp_path)}
     spec_file = tmp_path / "spec.json"
     spec_file.write_text(json.dumps(spec))
     procs = []
@@ -229,20 +249,22 @@ def test_two_processes_train_identically_reproducibly_and_resume(tmp_path):
             "OMP_NUM_THREADS": "1",
         }
         code = f"from tests.costmap.test_train import _rank_main; _rank_main({str(spec_file)!r})"
-        procs.append(
-            subprocess.Popen(
-                [sys.executable, "-c", code],
-                env=env,
-                cwd=Path(__file__).resolve().parents[2],
-                stdout=subprocess.PIPE,
-                stderr=subprocess.STDOUT,
+        with (tmp_path / f"log.{rank}").open("wb") as log:  # a file: a pipe could fill
+            procs.append(
+                subprocess.Popen(
+                    [sys.executable, "-c", code],
+                    env=env,
+                    cwd=Path(__file__).resolve().parents[2],
+                    stdout=log,
+                    stderr=subprocess.STDOUT,
+                )
             )
-        )
-    try:
-        logs = [p.communicate(timeout=600)[0].decode() for p in procs]
+    try:  # a process that fails ends the other (left alone, it would wait at the rendezvous)
+        _wait_all(procs, timeout=600)
     finally:
         for p in procs:
             p.kill()
+    logs = [(tmp_path / f"log.{rank}").read_text() for rank in range(2)]
     for p, log in zip(procs, logs):
         assert p.returncode == 0, log
     got = {
