@@ -213,7 +213,7 @@ class ExportedDetector:
         threads; an infer request per thread), or ONNX."""
         if self.backend == "onnx":
             name = self._session.get_inputs()[0].name
-            return lambda x: self._session.run(None, {name: x})[0]
+            return lambda img: self._session.run(None, {name: network_input(img)})[0]
         runs = self._local.__dict__.setdefault("runs", {})
         run = runs.get(shape)
         if run is not None:
@@ -226,6 +226,7 @@ class ExportedDetector:
                 core = ov.Core()
                 model = core.read_model(self.model_file)
                 model.reshape([1, 3, *shape])
+                model = _takes_images(model)
                 config = openvino_config(self.threads, self.streams)
                 compiled = self._compiled[shape] = core.compile_model(model, "CPU", config)
             request, out = compiled.create_infer_request(), compiled.outputs[0]
@@ -235,29 +236,29 @@ class ExportedDetector:
             # other the lock waiting for the flag): two detector threads hung on their first
             # frames. The first array is made here, one thread at a time.
             request.get_input_tensor().data  # noqa: B018
-        run = runs[shape] = lambda x: request.infer({0: x})[out]
+        run = runs[shape] = lambda img: request.infer({0: img[None]})[out]
         return run
 
     def letterbox(
         self, rgb: np.ndarray, imgsz: int | None = None
     ) -> tuple[np.ndarray, float, tuple[int, int]]:
-        """The network input: the image scaled to ``imgsz`` (default: this detector's) and
-        padded with grey as ultralytics does; the scale and the padding (left, top)."""
+        """The image scaled to ``imgsz`` (default: this detector's) and padded with grey as
+        ultralytics does, (H, W, 3) uint8 (``network_input`` makes the network's tensor of it);
+        the scale and the padding (left, top)."""
         import cv2
 
         r, (nh, nw), (top, left), (H, W) = letterbox_params(rgb.shape[:2], imgsz or self.imgsz)
         img = rgb if (nh, nw) == rgb.shape[:2] else cv2.resize(rgb, (nw, nh))
         canvas = np.full((H, W, 3), 114, np.uint8)
         canvas[top : top + nh, left : left + nw] = img
-        x = np.ascontiguousarray(canvas.transpose(2, 0, 1)[None], dtype=np.float32) / 255.0
-        return x, r, (left, top)
+        return canvas, r, (left, top)
 
     def detect(self, rgb: np.ndarray) -> Detections:
         """Letterbox, run the exported network, keep persons, non-maximum suppression."""
         import cv2
 
-        x, r, (left, top) = self.letterbox(np.asarray(rgb))
-        pred = self._runner(x.shape[2:])(x)[0]  # (4 + 80, anchors): cx, cy, w, h, class scores
+        img, r, (left, top) = self.letterbox(np.asarray(rgb))
+        pred = self._runner(img.shape[:2])(img)[0]  # (4 + 80, anchors): cx, cy, w, h, scores
         scores = pred[4 + PERSON]
         keep = scores >= self.conf
         if not np.any(keep):
@@ -277,6 +278,27 @@ class ExportedDetector:
         h, w = np.asarray(rgb).shape[:2]
         boxes = np.clip(boxes, 0, [w, h, w, h])
         return Detections(boxes, scores[kept])
+
+
+def network_input(img: np.ndarray) -> np.ndarray:
+    """The exported network's input tensor of a letterboxed image: (1, 3, H, W) float32 in
+    [0, 1]."""
+    return np.ascontiguousarray(img.transpose(2, 0, 1)[None], dtype=np.float32) / 255.0
+
+
+def _takes_images(model: Any) -> Any:
+    """The OpenVINO model with ``network_input`` built in: it takes (1, H, W, 3) uint8 images.
+    OpenVINO converts them in its own threads, without Python's lock, and the result is the
+    same to the bit; done in numpy, it cost 8 ms of a 640 frame's 97 on two AVX2-capped cores
+    (README "Speed")."""
+    import openvino as ov
+    from openvino.preprocess import PrePostProcessor
+
+    ppp = PrePostProcessor(model)
+    ppp.input().tensor().set_element_type(ov.Type.u8).set_layout(ov.Layout("NHWC"))
+    ppp.input().model().set_layout(ov.Layout("NCHW"))
+    ppp.input().preprocess().convert_element_type(ov.Type.f32).scale(255.0)
+    return ppp.build()
 
 
 def openvino_config(threads: int | None, streams: int = 1) -> dict[str, Any]:

@@ -159,14 +159,14 @@ def quantize(
     except ImportError as err:
         msg = f"INT8 quantization needs nncf and openvino: pip install nncf ({err})"
         raise WeightsError(msg) from err
-    from perception.backends import ExportedDetector
+    from perception.backends import ExportedDetector, network_input
 
     images = list(calibration)
     if not images or not held_out:
         msg = "quantize: no calibration or no held-out images"
         raise WeightsError(msg)
     t0 = time.perf_counter()
-    data = [fp32.letterbox(img, size)[0] for img in images for size in sizes]
+    data = [network_input(fp32.letterbox(img, size)[0]) for img in images for size in sizes]
     core = ov.Core()
     model = core.read_model(fp32.model_file)
     logging.getLogger("nncf").setLevel(logging.WARNING)  # one line per op otherwise
