@@ -125,8 +125,18 @@ class Transform:
 
     @classmethod
     def from_quat(cls, translation: npt.ArrayLike, quat_xyzw: npt.ArrayLike) -> Transform:
-        """From a translation [m] and a quaternion (x, y, z, w)."""
-        return cls(quat_to_matrix(quat_xyzw), np.asarray(translation, dtype=np.float64))
+        """From a translation [m] and a quaternion (x, y, z, w).
+
+        Raises:
+            CalibError: a translation not of 3 finite values, or a zero or non-finite quaternion.
+        """
+        t = np.asarray(translation, dtype=np.float64)
+        if t.shape != (3,) or not np.isfinite(t).all():
+            msg = f"translation: expected 3 finite values, got {t.tolist()}"
+            raise CalibError(msg)
+        # a normalised quaternion's matrix is a rotation: the constructor's checks, which cost
+        # most of reading a TF message, are not needed
+        return cls._trusted(quat_to_matrix(quat_xyzw), t)
 
     @property
     def quat(self) -> np.ndarray:

@@ -66,3 +66,15 @@ def test_validation_messages():
         Transform(np.diag([1.0, 1.0, -1.0]), np.zeros(3))
     with pytest.raises(CalibError, match="zero or non-finite norm"):
         quat_to_matrix([0, 0, 0, 0])
+    with pytest.raises(CalibError, match=r"translation: expected 3 finite values, got \[1.0, nan"):
+        Transform.from_quat([1, np.nan, 0], [0, 0, 0, 1])
+    with pytest.raises(CalibError, match="zero or non-finite norm"):
+        Transform.from_quat([0, 0, 0], [0, 0, 0, 0])
+
+
+def test_from_quat_normalises_into_a_proper_rotation():
+    # (0, 0, 2, 2) is a quarter turn about z, not normalised
+    t = Transform.from_quat([1, 2, 3], [0, 0, 2, 2])
+    assert np.allclose(t.rotation, [[0, -1, 0], [1, 0, 0], [0, 0, 1]], atol=1e-12)
+    assert np.allclose(t.rotation @ t.rotation.T, np.eye(3)) and np.linalg.det(t.rotation) > 0
+    assert t.translation.dtype == np.float64 and t.translation.tolist() == [1.0, 2.0, 3.0]
