@@ -396,6 +396,9 @@ class FrameSource(Protocol):
 
 Sink = Callable[[FrameResult], None]
 
+#: Frames a replay submits for detection ahead of the one it finishes, per detector stream.
+AHEAD = 4
+
 
 def run_frames(
     source: FrameSource,
@@ -458,8 +461,10 @@ def run_frames(
 
     writer = _Writer(background, proc.stages, halt) if background else None
     jumps = source.time_jumps
-    # in flight: a frame being finished, ``workers`` being detected, one waiting for them
-    results = _background(submitted(), halt, "socialnav-source", depth=workers)
+    # in flight: a frame being finished and up to AHEAD × workers submitted after it. A full-size
+    # frame takes three times a small one: with only ``workers`` ahead, a stream waited while
+    # another detected one (1.67 of 2 cores busy against 1.81, capped to AVX2: README "Speed")
+    results = _background(submitted(), halt, "socialnav-source", depth=AHEAD * workers)
     try:
         for p, j, future in results:
             det = future.result()
