@@ -136,13 +136,19 @@ def main() -> None:
         f"latency image → cost map [ms]: median {np.median(lat):.0f}, "
         f"95th percentile {np.percentile(lat, 95):.0f}, max {lat.max():.0f}"
     )
-    if repeat > 1:
-        sends = np.array([r["sent"][k] for k in got])
-        t = sends - sends.min()
+    if repeat > 1:  # by the minute an image was sent: the share of that minute's images
+        sent = np.array([r["sent"][k] for k in keys])
+        mapped = np.array([k in r["received"] for k in keys])
+        t = sent - sent.min()
+        t_got = t[mapped]
         for m in range(int(t.max() // 60) + 1):
-            sel = (t >= 60 * m) & (t < 60 * (m + 1))
+            images = (t >= 60 * m) & (t < 60 * (m + 1))
+            sel = (t_got >= 60 * m) & (t_got < 60 * (m + 1))
             if sel.sum():
-                print(f"  minute {m + 1}: median {np.median(lat[sel]):.0f} ms ({sel.sum()} maps)")
+                print(
+                    f"  minute {m + 1}: {sel.sum()} of {images.sum()} images mapped "
+                    f"({100 * sel.sum() / images.sum():.1f} %), median {np.median(lat[sel]):.0f} ms"
+                )
     if rss:
         first = [v for t, v in rss if t < 60] or [rss[0][1]]
         last = [v for t, v in rss if t >= rss[-1][0] - 60]
