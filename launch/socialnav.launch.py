@@ -1,25 +1,30 @@
 """socialnav's live node (ROS 2): the social cost map on /social_costmap for Nav2.
 
-    ros2 launch launch/socialnav.launch.py                       # TIAGo defaults
+    ros2 launch socialnav socialnav.launch.py                    # colcon-built: TIAGo defaults
     ros2 launch launch/socialnav.launch.py params:=/path/to/params.yaml \
-        socialnav:=/path/to/.venv/bin/socialnav use_sim_time:=true
+        socialnav:=/path/to/.venv/bin/socialnav use_sim_time:=true lifecycle:=managed
 
 runs, as one process,
 
-    SOCIALNAV live --ros2 --params PARAMS --ros-args -r __node:=NODE_NAME \
-        -p use_sim_time:=USE_SIM_TIME
+    SOCIALNAV live --ros2 --lifecycle LIFECYCLE --params PARAMS \
+        --ros-args -r __node:=NODE_NAME -p use_sim_time:=USE_SIM_TIME
 
-An ExecuteProcess, not launch_ros' Node: socialnav is a pip package, not an ament package, so
+a lifecycle (managed) node: ``lifecycle:=autostart`` (the default) configures and activates
+itself, as a lifecycle manager with autostart does, for robots without Nav2's;
+``lifecycle:=managed`` waits for configure and activate (add NODE_NAME to the
+``node_names`` of a ``nav2_lifecycle_manager``); ``lifecycle:=off`` is a plain node. An
+ExecuteProcess, not launch_ros' Node: socialnav also runs from a pip virtual environment, where
 there is no package to look an executable up in; ``socialnav`` is the executable's name on PATH
-or its path (a virtual environment's ``bin/socialnav``). This file uses only the ``launch``
-package, which ``ros2 launch`` always has. The node publishes /social_costmap transient-local
-(latched), as Nav2's StaticLayer expects with ``map_subscribe_transient_local: true`` (see
-config/nav2_social_costmap.yaml). Under Fast DDS the node runs with the profile
-config/fastdds_live.xml (its reliable writers announce every 100 ms, not every 3 s: a lost
-sample is repaired within about 100 ms; README, "Live on the robot") unless
-FASTDDS_DEFAULT_PROFILES_FILE is set or ``fastdds_profile:=`` names another; other RMWs ignore
-it. The camera driver wants the same profile, set where it is launched. On shutdown (Ctrl-C)
-launch sends the node SIGINT; it prints its summary and exits.
+(a colcon install space puts it there) or its path (a virtual environment's ``bin/socialnav``).
+This file uses only the ``launch`` package, which ``ros2 launch`` always has, and finds the
+configs beside it (``config/`` in the repository, ``share/socialnav/config`` installed). The
+node publishes /social_costmap transient-local (latched), as Nav2's StaticLayer expects with
+``map_subscribe_transient_local: true`` (see config/nav2_social_costmap.yaml). Under Fast DDS
+the node runs with the profile config/fastdds_live.xml (its reliable writers announce every
+100 ms, not every 3 s: a lost sample is repaired within about 100 ms; README, "Live on the
+robot") unless FASTDDS_DEFAULT_PROFILES_FILE is set or ``fastdds_profile:=`` names another;
+other RMWs ignore it. The camera driver wants the same profile, set where it is launched. On
+shutdown (Ctrl-C) launch sends the node SIGINT; it prints its summary and exits.
 """
 
 from pathlib import Path
@@ -40,6 +45,7 @@ def generate_launch_description() -> launch.LaunchDescription:
     node_name = launch.substitutions.LaunchConfiguration("node_name")
     use_sim_time = launch.substitutions.LaunchConfiguration("use_sim_time")
     fastdds_profile = launch.substitutions.LaunchConfiguration("fastdds_profile")
+    lifecycle = launch.substitutions.LaunchConfiguration("lifecycle")
     return launch.LaunchDescription(
         [
             launch.actions.DeclareLaunchArgument(
@@ -63,6 +69,13 @@ def generate_launch_description() -> launch.LaunchDescription:
                 description="use /clock (simulation, a bag played with --clock)",
             ),
             launch.actions.DeclareLaunchArgument(
+                "lifecycle",
+                default_value="autostart",
+                choices=["autostart", "managed", "off"],
+                description="autostart: a lifecycle node that configures and activates itself; "
+                "managed: one that waits for a lifecycle manager; off: a plain node",
+            ),
+            launch.actions.DeclareLaunchArgument(
                 "fastdds_profile",
                 default_value=launch.substitutions.EnvironmentVariable(
                     "FASTDDS_DEFAULT_PROFILES_FILE", default_value=str(DEFAULT_FASTDDS_PROFILE)
@@ -76,6 +89,8 @@ def generate_launch_description() -> launch.LaunchDescription:
                     socialnav,
                     "live",
                     "--ros2",
+                    "--lifecycle",
+                    lifecycle,
                     "--params",
                     params,
                     "--ros-args",

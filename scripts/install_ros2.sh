@@ -30,6 +30,7 @@ RUNTIME=(
     ros-builtin-interfaces==2.3.0
     ros-rosgraph-msgs==2.3.0
     ros-rcl-interfaces==2.3.0
+    ros-lifecycle-msgs==2.3.0
 )
 # the rosidl toolchain for tf2_msgs; the last four are build dependencies the wheels do not declare
 TOOLCHAIN=(
@@ -42,7 +43,16 @@ TOOLCHAIN=(
     ros-ament-cmake-ros-core==0.14.5
     catkin_pkg==1.1.1
 )
-PROBE='import rclpy, rclpy.qos
+# colcon, to build socialnav as an ament_python package (tests/socialnav/test_ament.py); colcon-core
+# wants setuptools < 80, the pyproject's licence expression >= 77
+BUILD=(
+    colcon-core==0.21.3
+    colcon-ros==0.5.0
+    colcon-python-setup-py==0.2.9
+    setuptools==79.0.1
+)
+PROBE='import rclpy, rclpy.qos, rclpy.lifecycle, colcon_ros
+from lifecycle_msgs.srv import ChangeState
 from tf2_msgs.msg import TFMessage
 from nav_msgs.msg import OccupancyGrid
 from sensor_msgs.msg import Image, CompressedImage, CameraInfo, LaserScan
@@ -74,7 +84,8 @@ echo "installing ROS 2 (rclpy) into $VENV (log: $LOG)"
 extra=()
 command -v cmake >/dev/null || extra+=(cmake)
 command -v make >/dev/null || command -v ninja >/dev/null || extra+=(ninja)
-"$VENV/bin/pip" install --quiet "${RUNTIME[@]}" "${TOOLCHAIN[@]}" "${extra[@]}" >>"$LOG" 2>&1 \
+"$VENV/bin/pip" install --quiet "${RUNTIME[@]}" "${TOOLCHAIN[@]}" "${BUILD[@]}" "${extra[@]}" \
+    >>"$LOG" 2>&1 \
     || note "pip install failed ($(tail -n 1 "$LOG"))"
 export PATH="$VENV/bin:$PATH" # the pip cmake / ninja, where the machine has none
 

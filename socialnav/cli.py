@@ -18,6 +18,7 @@ from perception.backends import PRECISIONS
 from perception.errors import PerceptionError
 from socialnav.config import FULL_EVERY
 from socialnav.errors import SocialnavError
+from socialnav.live.protocol import LIFECYCLE
 from tracking.errors import TrackingError
 
 __all__ = ["main"]
@@ -274,7 +275,16 @@ def _cmd_live(args: argparse.Namespace) -> int:
     if args.max_frames is not None and args.max_frames < 1:
         raise UserError(f"--max-frames must be 1 or more, not {args.max_frames}")
     cfg = _config(args)
-    summary = run_live(cfg, ros1=args.ros1, max_frames=args.max_frames, ros_args=args.ros_args)
+    summary = run_live(
+        cfg,
+        ros1=args.ros1,
+        max_frames=args.max_frames,
+        ros_args=args.ros_args,
+        lifecycle=args.lifecycle,
+    )
+    if summary is None:
+        print("socialnav live: never configured, nothing processed", file=sys.stderr)
+        return 0
     f = summary["frames"]
     why = f" {summary['skipped']}" if summary["skipped"] else ""
     print(
@@ -493,6 +503,14 @@ def _parser() -> argparse.ArgumentParser:
     ros.add_argument("--ros2", action="store_true", help="a ROS 2 node (rclpy)")
     v.add_argument("--max-frames", type=int, help="stop after processing this many frames")
     v.add_argument("--rerun", help="write a rerun recording (.rrd) or stream to a viewer URL")
+    v.add_argument(
+        "--lifecycle",
+        choices=LIFECYCLE,
+        default="off",
+        help="ROS 2: a managed (lifecycle) node that waits for configure and activate "
+        "(nav2_lifecycle_manager), or one that makes both itself (autostart); default: off, "
+        "a plain node",
+    )
     _pipeline_options(v, live=True)
     v.set_defaults(func=_cmd_live)
 

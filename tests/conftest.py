@@ -13,6 +13,7 @@ HEAVY_FIXTURES = frozenset(
 )
 HEAVY_MODULES = frozenset(
     {
+        "test_ament",
         "test_cluster",
         "test_live",
         "test_ros2",

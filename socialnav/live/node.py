@@ -11,14 +11,18 @@ ready frame (as soon as TF places its camera and its scan is decided), runs it t
 replay's ``FrameProcessor`` in ``pipeline.run_frames``, and publishes. Frames it cannot keep up
 with are dropped (counted).
 
-Options: ``socialnav.config`` (a params file, flags, and on ROS 2 ROS parameters).
+Options: ``socialnav.config`` (a params file, flags, and on ROS 2 ROS parameters). On ROS 2 the
+node can be a managed (lifecycle) one, configured and activated by a lifecycle manager
+(``run_live``'s ``lifecycle``; docs/architecture.md, "The live node").
 """
 
 from __future__ import annotations
 
+import functools
 import signal
 import threading
 import time
+from collections import Counter
 from collections.abc import Iterator
 from typing import Any
 
@@ -28,7 +32,7 @@ from bags.frames import SensorFrame
 from bags.reader import TopicMap
 from costmap.grid import GRID, INPUT_CHANNELS
 from socialnav.config import Config
-from socialnav.live.protocol import ROLE_TYPES, LiveError, Middleware
+from socialnav.live.protocol import LIFECYCLE, ROLE_TYPES, LiveError, Middleware
 
 __all__ = ["run_live"]
 
@@ -195,19 +199,176 @@ class _Schedule:
         }
 
 
-def _middleware(ros1: bool, cfg: Config, ros_args: list[str], name: str) -> tuple[Any, Config]:
+def _load(cfg: Config) -> tuple[Any, Any, Any]:
+    """Calibration, detector and network of ``cfg``, warmed up."""
+    from costmap.errors import ModelError
+    from perception.errors import PerceptionError
+    from socialnav.pipeline import ReplayError, calibration_file
+    from socialnav.runtime import load_runtime
+
+    try:
+        calibration = calibration_file(cfg)
+        rt = load_runtime(cfg, streams=1)  # lockstep: one frame in flight
+    except (ReplayError, ModelError, PerceptionError, ValueError, OSError) as err:
+        raise LiveError(str(err)) from err
+    _warm_up(rt.detector, rt.model)
+    return calibration, rt.detector, rt.model
+
+
+class _Pipeline:
+    """What the node runs frames with: calibration, detector, network, the processor, the
+    publishers and the other sinks (a managed node makes it on configure); ``run`` subscribes
+    and processes frames until halted (once for a plain node, once per activation for a
+    managed one). Counts and timings add up over the runs."""
+
+    def __init__(self, cfg: Config, mw: Middleware, name: str, loaded: Any = None) -> None:
+        from socialnav.pipeline import FrameProcessor
+        from socialnav.runtime import rerun_sink
+
+        self.cfg, self.mw = cfg, mw
+        self.calibration, detector, model = loaded or _load(cfg)
+        self.proc = FrameProcessor(detector, model, cfg, self.calibration, name=name)
+        self.proc.log = mw.warn
+        self.publish = _Publish(mw, cfg)
+        self.rerun = None
+        try:
+            self.rerun = rerun_sink(cfg, name)
+        except BaseException:
+            self.close()
+            raise
+        self.schedule = _Schedule(detector, self.proc, mw)
+        self.skipped: Counter[str] = Counter()
+        self.wall = 0.0  # from each run's first frame to its end
+        self.runs = 0
+
+    def run(self, halt: threading.Event, max_frames: int | None = None) -> None:
+        from bags.stream import MessageSync
+        from socialnav.pipeline import run_frames
+
+        cfg, mw, proc, calibration = self.cfg, self.mw, self.proc, self.calibration
+        sync = MessageSync(
+            cfg.sync,
+            calibration.camera if calibration is not None else None,
+            tf_cache_ns=10**10,
+            max_wait_s=cfg.max_wait_ms / 1000,
+            tf_target=None if calibration is not None else cfg.world_frame,
+            robot_frame=None if calibration is not None else cfg.robot_frame,
+        )
+        background = [*([self.rerun] if self.rerun else []), _Status(mw, sync, proc)]
+        background.append(self.schedule)
+        # subscribe last, once everything is ready: a frame that waited for a slow start
+        # would be dropped for the next one
+        topics = cfg.topic_map(mw.ros1)
+        for role in ROLE_TYPES:
+            topic = getattr(topics, role)
+            if not topic or (role == "goal" and cfg.goal is not None):
+                continue
+            mw.subscribe(role, topic, functools.partial(sync.put, role))
+        mw.info(
+            f"socialnav: {topics.rgb} + {topics.depth} → {cfg.costmap_topic} (world frame "
+            f"{proc.world}" + ("" if calibration is not None else ", camera placed by TF") + ")"
+        )
+        source = _LiveSource(sync, mw, topics, halt)
+        if self.runs:  # activated again: the tracks do not carry over the pause
+            proc.restart_tracking()
+        self.runs += 1
+        try:
+            run_frames(
+                source,
+                proc,
+                [self.publish],  # on the critical path
+                background=background,  # rerun, the status line, the schedule
+                max_frames=max_frames,
+                source_stage="wait",
+                halt=halt,
+                lockstep=True,  # TF decided as a replay decides it (cell for cell)
+            )
+        finally:
+            self.skipped += sync.skipped
+            if source.first is not None:
+                self.wall += time.perf_counter() - source.first
+
+    def summary(self) -> dict[str, Any]:
+        summary = self.proc.summary(self.skipped, self.wall)
+        summary["detector"].update(self.schedule.summary())
+        return summary
+
+    def close(self) -> None:
+        if self.rerun is not None:
+            self.rerun.close()
+            self.rerun = None
+
+
+class _Managed:
+    """The transitions of the managed (lifecycle) ROS 2 node (``socialnav.live.ros2.
+    Transitions``), called in the executor's thread; the frames are run in the main thread
+    (``serve``). configure reads and checks the parameters and loads the detector and the
+    network; activate subscribes and publishes; deactivate stops both; cleanup releases what
+    configure made; shutdown ends ``serve``."""
+
+    def __init__(self, cfg: Config, name: str, stop: threading.Event) -> None:
+        self.cfg, self.name, self.stop = cfg, name, stop
+        self.mw: Any = None
+        self.pipeline: _Pipeline | None = None
+        self.last: _Pipeline | None = None  # the summary's
+        self.halt = threading.Event()  # the active run's
+        self.halt.set()
+        self.wake = threading.Event()  # a run is wanted
+        self.idle = threading.Event()  # no run in progress
+        self.idle.set()
+
+    def configure(self) -> None:
+        self.pipeline = self.last = _Pipeline(self.mw.parameters(self.cfg), self.mw, self.name)
+        self.mw.info("socialnav: configured (inactive: activate to subscribe and publish)")
+
+    def activate(self) -> None:
+        self.halt.clear()
+        self.idle.clear()
+        self.wake.set()
+
+    def deactivate(self) -> None:
+        self.halt.set()
+        self.wake.clear()
+        self.idle.wait()
+        self.mw.unsubscribe()
+        self.mw.info("socialnav: deactivated: unsubscribed, publishing nothing")
+
+    def cleanup(self) -> None:
+        if self.pipeline is not None:
+            self.pipeline.close()
+            self.pipeline = None
+        self.mw.unpublish()
+
+    def shutdown(self) -> None:
+        self.deactivate()
+        self.cleanup()
+        self.stop.set()
+
+    def serve(self, max_frames: int | None) -> None:
+        """Runs frames while active, until ``stop`` (a signal, shutdown, ``max_frames``)."""
+        while not self.stop.is_set() and self.mw.ok():
+            if not self.wake.wait(0.1):
+                continue
+            self.wake.clear()
+            try:
+                assert self.pipeline is not None  # activate comes after configure
+                self.pipeline.run(self.halt, max_frames)
+                if max_frames is not None and self.pipeline.proc.counts["processed"] >= max_frames:
+                    self.stop.set()
+            finally:
+                self.idle.set()
+        self.halt.set()
+        time.sleep(0.3)  # the shutdown transition's reply and the last maps go out
+
+
+def _ros1_or_2(ros1: bool, name: str, ros_args: list[str], managed: _Managed | None) -> Any:
     if ros1:
         from socialnav.live.ros1 import Ros1
 
-        return Ros1(name, ros_args), cfg
+        return Ros1(name, ros_args)
     from socialnav.live.ros2 import Ros2
 
-    mw = Ros2(name, ros_args)
-    try:
-        return mw, mw.parameters(cfg)
-    except BaseException:
-        mw.close()
-        raise
+    return Ros2(name, ros_args, lifecycle=managed)
 
 
 def run_live(
@@ -217,101 +378,88 @@ def run_live(
     node_name: str = "socialnav",
     max_frames: int | None = None,
     ros_args: list[str] | None = None,
-) -> dict[str, Any]:
-    """Run the node until ROS shuts down, SIGINT/SIGTERM, or ``max_frames`` frames.
+    lifecycle: str = "off",
+) -> dict[str, Any] | None:
+    """Run the node until ROS shuts down, SIGINT/SIGTERM, ``max_frames`` frames, or (managed)
+    the shutdown transition.
+
+    ``lifecycle`` (ROS 2): ``off``, a plain node that subscribes and publishes at once;
+    ``managed``, a lifecycle node that waits for its transitions (``nav2_lifecycle_manager``,
+    ``ros2 lifecycle set``); ``autostart``, the same node configuring and activating itself,
+    as a lifecycle manager with ``autostart`` does.
 
     Returns:
-        The summary of the run (as ``replay``'s, without outputs): frames, skips, timings.
+        The summary of the run (as ``replay``'s, without outputs): frames, skips, timings; None
+        for a managed node that was never configured.
 
     Raises:
         LiveError: the client library or message packages are missing, a parameter is bad,
             the detector, model or calibration cannot be loaded, or the ROS 1 master is gone.
     """
-    from bags.stream import MessageSync
-    from costmap.errors import ModelError
-    from perception.errors import PerceptionError
     from socialnav.config import ConfigError
-    from socialnav.pipeline import FrameProcessor, ReplayError, calibration_file, run_frames
-    from socialnav.runtime import load_runtime, rerun_sink
 
     if cfg.rerun is not None and not (cfg.rerun.endswith(".rrd") or cfg.rerun_viewer):
         msg = f"rerun: a .rrd file name or a viewer address (rerun+http://…), not {cfg.rerun!r}"
         raise LiveError(msg)
+    if lifecycle not in LIFECYCLE:
+        msg = f"lifecycle: one of {', '.join(LIFECYCLE)}, not {lifecycle!r}"
+        raise LiveError(msg)
+    if ros1 and lifecycle != "off":
+        msg = "a lifecycle (managed) node is ROS 2's: leave --lifecycle out with --ros1"
+        raise LiveError(msg)
     stop = threading.Event()
+
+    managed = _Managed(cfg, node_name, stop) if lifecycle != "off" else None
 
     def on_signal(signum: int, _: Any) -> None:
         stop.set()
-
-    def load(cfg: Config) -> tuple[Any, Any, Any]:
-        try:
-            calibration = calibration_file(cfg)
-            rt = load_runtime(cfg, streams=1)  # lockstep: one frame in flight
-        except (ReplayError, ModelError, PerceptionError, ValueError, OSError) as err:
-            raise LiveError(str(err)) from err
-        _warm_up(rt.detector, rt.model)
-        return calibration, rt.detector, rt.model
+        if managed is not None:
+            managed.halt.set()
 
     # ROS 1: everything loaded before the node registers (rospy waits for a master); ROS 2:
     # the node first, its parameters may name the model
-    loaded = load(cfg) if ros1 else None
+    loaded = _load(cfg) if ros1 else None
     old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+    pipeline = None
     try:
-        mw, cfg = _middleware(ros1, cfg, list(ros_args or []), node_name)
-    except ConfigError as err:
-        raise LiveError(str(err)) from err
-    sinks: list[Any] = []
-    rerun = None
-    try:
-        calibration, detector, model = loaded or load(cfg)
-        proc = FrameProcessor(detector, model, cfg, calibration, name=node_name)
-        proc.log = mw.warn
-        sync = MessageSync(
-            cfg.sync,
-            calibration.camera if calibration is not None else None,
-            tf_cache_ns=10**10,
-            max_wait_s=cfg.max_wait_ms / 1000,
-            tf_target=None if calibration is not None else cfg.world_frame,
-            robot_frame=None if calibration is not None else cfg.robot_frame,
-        )
-        sinks.append(_Publish(mw, cfg))
-        rerun = rerun_sink(cfg, node_name)
-        if rerun is not None:
-            sinks.append(rerun)
-        sinks.append(_Status(mw, sync, proc))
-        schedule = _Schedule(detector, proc, mw)
-        sinks.append(schedule)
-        # subscribe last, once everything is ready: a frame that waited for a slow start
-        # would be dropped for the next one
-        topics = cfg.topic_map(ros1)
-        for role in ROLE_TYPES:
-            topic = getattr(topics, role)
-            if not topic or (role == "goal" and cfg.goal is not None):
-                continue
-            mw.subscribe(role, topic, lambda msg, role=role: sync.put(role, msg))
-        mw.info(
-            f"socialnav: {topics.rgb} + {topics.depth} → {cfg.costmap_topic} (world frame "
-            f"{proc.world}" + ("" if calibration is not None else ", camera placed by TF") + ")"
-        )
-        source = _LiveSource(sync, mw, topics, stop)
-        run_frames(
-            source,
-            proc,
-            sinks[:1],  # the publishers, on the critical path
-            background=sinks[1:],  # rerun, the status line
-            max_frames=max_frames,
-            source_stage="wait",
-            halt=stop,
-            lockstep=True,  # TF decided as a replay decides it (cell for cell)
-        )
-        time.sleep(0.3)  # let the publishers send the last maps
+        mw = _ros1_or_2(ros1, node_name, list(ros_args or []), managed)
+        try:
+            if managed is not None:
+                managed.mw = mw
+                if lifecycle == "autostart":
+                    _autostart(mw)
+                else:
+                    mw.info("socialnav: a managed node, unconfigured: waiting for configure")
+                managed.serve(max_frames)
+                pipeline = managed.last
+                if managed.pipeline is not None:
+                    managed.pipeline.close()
+            else:
+                pipeline = _Pipeline(mw.parameters(cfg) if not ros1 else cfg, mw, node_name, loaded)
+                try:
+                    pipeline.run(stop, max_frames)
+                    time.sleep(0.3)  # let the publishers send the last maps
+                finally:
+                    pipeline.close()
+        except ConfigError as err:
+            raise LiveError(str(err)) from err
+        finally:
+            mw.close()
     finally:
-        if rerun is not None:
-            rerun.close()
-        mw.close()
         for s, h in old.items():
             signal.signal(s, h)
-    # the frame rate counts from the first frame, not from the wait for the camera
-    wall = 0.0 if source.first is None else time.perf_counter() - source.first
-    summary = proc.summary(sync.skipped, wall)
-    summary["detector"].update(schedule.summary())
-    return summary
+    return None if pipeline is None else pipeline.summary()  # None: never configured
+
+
+def _autostart(mw: Any) -> None:
+    """configure and activate, as a lifecycle manager's autostart does.
+
+    Raises:
+        LiveError: a transition failed (the node logged why).
+    """
+    from rclpy.lifecycle import TransitionCallbackReturn
+
+    for name in ("configure", "activate"):
+        if getattr(mw.node, f"trigger_{name}")() != TransitionCallbackReturn.SUCCESS:
+            msg = f"lifecycle: {name} failed (see the log above)"
+            raise LiveError(msg)

@@ -1,7 +1,7 @@
 """What the live node's core and its middleware adapters share: the ``Middleware`` protocol an
-adapter implements, the message type of each topic role, and ``LiveError``. The adapters
-(``socialnav.live.ros1``, ``socialnav.live.ros2``) import this module and nothing else of the node
-(docs/architecture.md, "The live node")."""
+adapter implements, the message type of each topic role, the lifecycle modes and ``LiveError``.
+The adapters (``socialnav.live.ros1``, ``socialnav.live.ros2``) import this module and nothing
+else of the node (docs/architecture.md, "The live node")."""
 
 from __future__ import annotations
 
@@ -10,7 +10,11 @@ from typing import Any, Protocol
 
 from socialnav.errors import SocialnavError
 
-__all__ = ["ROLE_TYPES", "LiveError", "Middleware", "message_type"]
+__all__ = ["LIFECYCLE", "ROLE_TYPES", "LiveError", "Middleware", "message_type"]
+
+#: The ROS 2 node's lifecycle modes: a plain node; a managed one that waits for its
+#: transitions; a managed one that configures and activates itself (``run_live``).
+LIFECYCLE = ("off", "managed", "autostart")
 
 #: The message type each role's topic carries (images: or CompressedImage, see message_type);
 #: its keys are the roles of ``bags.frames.ROLES``, the one table of them (a test checks).

@@ -19,19 +19,37 @@
   reliable writers' heartbeat to 100 ms (README, "Live on the robot").
 - Callbacks run in a single-threaded executor on a thread of their own and only hand messages
   over; the detector and network run in the caller's thread.
+- Managed (``lifecycle``): an ``rclpy.lifecycle`` node whose transitions (the ``lifecycle_msgs``
+  services ``nav2_lifecycle_manager`` calls) are handed to a ``Transitions`` object of the core;
+  its publishers are lifecycle publishers, which send only while the node is active.
 """
 
 from __future__ import annotations
 
 import threading
 from collections.abc import Callable
-from typing import Any
+from typing import Any, Protocol
 
 from bags.messages import MessageFactory
 from socialnav.config import KEYS, Config, ConfigError
 from socialnav.live.protocol import ROLE_TYPES, LiveError, message_type
 
-__all__ = ["Ros2"]
+__all__ = ["Ros2", "Transitions"]
+
+
+class Transitions(Protocol):
+    """What a managed node does on each lifecycle transition (``socialnav.live.node``). A
+    transition that raises fails (the node stays where it was; the error is logged)."""
+
+    def configure(self) -> None: ...
+
+    def activate(self) -> None: ...
+
+    def deactivate(self) -> None: ...
+
+    def cleanup(self) -> None: ...
+
+    def shutdown(self) -> None: ...
 
 
 def _import_rclpy() -> Any:
@@ -53,11 +71,14 @@ class Ros2:
     Args:
         name: the node's default name (``--ros-args -r __node:=NAME`` renames it).
         ros_args: the command line from ``--ros-args`` on.
+        lifecycle: make a managed node whose transitions these handle (None: a plain node).
     """
 
     ros1 = False
 
-    def __init__(self, name: str, ros_args: list[str]) -> None:
+    def __init__(
+        self, name: str, ros_args: list[str], lifecycle: Transitions | None = None
+    ) -> None:
         rclpy = self.rclpy = _import_rclpy()
         from rclpy.executors import SingleThreadedExecutor
         from rclpy.node import Node
@@ -82,11 +103,15 @@ class Ros2:
         except Exception as err:  # rclpy raises RCLError for a bad --ros-args
             msg = f"ROS 2 arguments {' '.join(ros_args)!r}: {err}"
             raise LiveError(msg) from err
-        self.node = Node(
+        self.lifecycle = lifecycle is not None
+        node_class = _managed_node(lifecycle) if lifecycle is not None else Node
+        self.node = node_class(
             name,
             context=self.context,
             automatically_declare_parameters_from_overrides=False,
         )
+        self._subscriptions: list[Any] = []
+        self._publishers: list[Any] = []
         try:  # the C++ events executor: Python's spends the GIL the detector needs
             from rclpy.experimental import EventsExecutor
 
@@ -120,28 +145,33 @@ class Ros2:
 
     def parameters(self, cfg: Config) -> Config:
         """Declare every option as a ROS parameter (defaults: ``cfg``) and apply the values
-        given (``-p``, ``--params-file``)."""
+        given (``-p``, ``--params-file``, and on a managed node's configure those set since:
+        ``ros2 param set``)."""
         from rcl_interfaces.msg import ParameterDescriptor
 
         dyn = ParameterDescriptor(dynamic_typing=True)
         given: dict[str, Any] = {}
         overrides = self.node._parameter_overrides  # names given by -p / --params-file
+
+        def declare(name: str, value: Any) -> bool:
+            """Declares ``name`` (once: a managed node configures again); whether its value
+            was given or set."""
+            if not self.node.has_parameter(name):
+                self.node.declare_parameter(name, value, dyn)
+            return name in overrides or _plain(self.node.get_parameter(name).value) != value
+
         for key in KEYS:
             if key == "topics":
                 topics = {}
                 for role in ROLE_TYPES:
                     name = f"topics.{role}"
-                    self.node.declare_parameter(name, cfg.topics.get(role), dyn)
-                    if name in overrides:
+                    if declare(name, cfg.topics.get(role)):
                         topics[role] = _plain(self.node.get_parameter(name).value)
                 if topics:
                     given["topics"] = {**cfg.topics, **topics}
                 continue
             default = getattr(cfg, key)
-            self.node.declare_parameter(
-                key, list(default) if isinstance(default, tuple) else default, dyn
-            )
-            if key in overrides:
+            if declare(key, list(default) if isinstance(default, tuple) else default):
                 given[key] = _plain(self.node.get_parameter(key).value)
         unknown = sorted(
             n for n in overrides if n.split(".")[0] not in KEYS and n != "use_sim_time"
@@ -178,7 +208,9 @@ class Ros2:
             self._deferred.append((topic, name, callback))
             self._subscribe_sensors()
             return
-        self.node.create_subscription(cls, topic, callback, self._qos(role))
+        self._subscriptions.append(
+            self.node.create_subscription(cls, topic, callback, self._qos(role))
+        )
 
     def _subscribe_sensors(self) -> None:
         """Subscribe each sensor topic with its publisher's reliability, once there is one
@@ -198,7 +230,9 @@ class Ros2:
                     ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT
                 ),
             )
-            self.node.create_subscription(self._class(name), topic, callback, qos)
+            self._subscriptions.append(
+                self.node.create_subscription(self._class(name), topic, callback, qos)
+            )
             self._deferred.remove(item)
             self.info(
                 f"socialnav: {topic}: subscribed {'reliable' if reliable else 'best effort'}, "
@@ -214,7 +248,25 @@ class Ros2:
             reliability=ReliabilityPolicy.RELIABLE,
             durability=DurabilityPolicy.TRANSIENT_LOCAL,
         )
-        return self.node.create_publisher(self._class(kind), topic, qos).publish
+        create = (
+            self.node.create_lifecycle_publisher if self.lifecycle else self.node.create_publisher
+        )
+        self._publishers.append(create(self._class(kind), topic, qos))
+        return self._publishers[-1].publish
+
+    def unsubscribe(self) -> None:
+        """Destroy the subscriptions (and forget those waiting for a publisher)."""
+        self._deferred.clear()
+        while self._subscriptions:
+            self.node.destroy_subscription(self._subscriptions.pop())
+
+    def unpublish(self) -> None:
+        """Destroy the publishers."""
+        destroy = (
+            self.node.destroy_lifecycle_publisher if self.lifecycle else self.node.destroy_publisher
+        )
+        while self._publishers:
+            destroy(self._publishers.pop())
 
     def ok(self) -> bool:
         return self.context.ok()
@@ -238,6 +290,36 @@ class Ros2:
         self._thread.join(timeout=2.0)
         self.executor.shutdown(timeout_sec=1.0)
         self.node.destroy_node()
+
+
+def _managed_node(transitions: Transitions) -> type:
+    """An ``rclpy.lifecycle.LifecycleNode`` class whose transitions call ``transitions``: the
+    node's own part first (its lifecycle publishers start or stop sending), then ours. One that
+    raises fails the transition, with the error logged."""
+    from rclpy.lifecycle import LifecycleNode, TransitionCallbackReturn
+
+    def transition(name: str, base: Callable[[Any, Any], Any]) -> Callable[[Any, Any], Any]:
+        def on(node: Any, state: Any) -> Any:
+            done = base(node, state)
+            if done != TransitionCallbackReturn.SUCCESS:
+                return done
+            try:
+                getattr(transitions, name)()
+            except Exception as err:  # a bad parameter, a missing model: the transition fails
+                node.get_logger().error(f"socialnav: {name} failed: {err}")
+                return TransitionCallbackReturn.FAILURE
+            return TransitionCallbackReturn.SUCCESS
+
+        return on
+
+    return type(
+        "SocialnavLifecycleNode",
+        (LifecycleNode,),
+        {
+            f"on_{name}": transition(name, getattr(LifecycleNode, f"on_{name}"))
+            for name in ("configure", "activate", "deactivate", "cleanup", "shutdown")
+        },
+    )
 
 
 def _plain(v: Any) -> Any:

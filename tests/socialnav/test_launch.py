@@ -161,15 +161,22 @@ def test_ros2_launch_file_runs_the_node_with_its_ros_args(tmp_path, monkeypatch)
         "socialnav": "socialnav",
         "node_name": "socialnav",
         "use_sim_time": "false",
+        "lifecycle": "autostart",
         "fastdds_profile": f"${{FASTDDS_DEFAULT_PROFILES_FILE:-{CONFIG / 'fastdds_live.xml'}}}",
     }
     assert (CONFIG / "fastdds_live.xml").is_file()
+    from socialnav.live.protocol import LIFECYCLE
+
+    (lifecycle,) = [e for e in entities if isinstance(e, declare) and e.args[0] == "lifecycle"]
+    assert sorted(lifecycle.kwargs["choices"]) == sorted(LIFECYCLE)  # the node's modes
     (proc,) = [e for e in entities if isinstance(e, execute)]
     cmd = ["".join(c) if isinstance(c, list) else c for c in proc.kwargs["cmd"]]
     assert cmd == [
         "<socialnav>",
         "live",
         "--ros2",
+        "--lifecycle",
+        "<lifecycle>",
         "--params",
         "<params>",
         "--ros-args",

@@ -24,6 +24,7 @@ from tests.middleware import (
 
 PY = ros2_python()
 PLAYER = ROOT / "scripts" / "ros2_play.py"
+LIFECYCLE = ROOT / "scripts" / "ros2_lifecycle.py"
 pytestmark = [
     pytest.mark.skipif(PY is None, reason="no ROS 2 environment (make ros2: rclpy, tf2_msgs)"),
     pytest.mark.skipif(not private_network_works(), reason="cannot make a network namespace"),
@@ -59,6 +60,33 @@ class Node:
         )
         assert r.returncode == 0, r.stderr[-3000:] + self.text()[-3000:]
         return json.loads(out.read_text())
+
+    def unheard(self, bag: Path, wait_s: float = 5.0) -> bool:
+        """Whether a player finds no subscriber to the sensors' topics within ``wait_s``."""
+        cmd = [str(PY), str(PLAYER), str(bag), "/dev/null", "--timeout", str(wait_s)]
+        r = subprocess.run(
+            in_network_of(self.proc.pid, cmd),
+            env=self.env,
+            capture_output=True,
+            text=True,
+            timeout=120,
+        )
+        return r.returncode == 1 and r.stderr.strip() == "the node never subscribed"
+
+    def lifecycle(self, *steps: str) -> list[tuple[str, bool, str]]:
+        """Steps of scripts/ros2_lifecycle.py (the lifecycle_msgs services, as a lifecycle
+        manager calls them): (step, succeeded, the state after) each."""
+        out = self.log.with_name("lifecycle.json")
+        cmd = [str(PY), str(LIFECYCLE), "/socialnav", *steps, "--json", str(out)]
+        r = subprocess.run(
+            in_network_of(self.proc.pid, cmd),
+            env=self.env,
+            capture_output=True,
+            text=True,
+            timeout=300,
+        )
+        assert r.returncode in (0, 1), r.stderr[-3000:] + self.text()[-3000:]
+        return [(x["step"], x["ok"], x["state"]) for x in json.loads(out.read_text())]
 
     def text(self) -> str:
         return self.log.read_text()
@@ -122,6 +150,61 @@ def test_ros2_node_on_a_real_dds_matches_the_replay(tmp_path, sample2):
     for chunk in RrdReader(tmp_path / "live.rrd").stream().to_chunks():
         rows[chunk.entity_path] += chunk.num_rows
     assert rows["/world/costmap"] == 30
+
+
+def test_ros2_lifecycle_node_configures_activates_deactivates_and_shuts_down(tmp_path, sample2):
+    # managed: configure checks the parameters (a bad one fails it; set right, it succeeds) and
+    # loads; nothing is subscribed or published before activate; active, the maps are the
+    # replay's cell for cell; deactivated, it processes nothing; shutdown ends the process
+    det = {"backend": "pytorch", "imgsz": 320, "fast_imgsz": 320, "full_every": 1}
+    params = tmp_path / "params.yaml"
+    params.write_text(FAST + LOCKSTEP)
+    args = ["--lifecycle", "managed", "--params", str(params), "--ros-args", "-p", "detector:=x"]
+    node = Node(tmp_path, args)
+    try:
+        node.wait_for("a managed node, unconfigured: waiting for configure")
+        assert node.lifecycle(
+            "state", "activate", "configure", "detector=pytorch", "configure"
+        ) == [
+            ("state", True, "unconfigured"),
+            ("activate", False, "unconfigured"),  # not from unconfigured
+            ("configure", False, "unconfigured"),
+            ("detector=pytorch", True, "unconfigured"),
+            ("configure", True, "inactive"),
+        ]
+        assert "socialnav: configure failed: ROS parameters: detector: one of" in node.text()
+        assert node.unheard(sample2)  # configured, inactive: nothing subscribed
+        assert node.lifecycle("activate") == [("activate", True, "active")]
+        live = node.play(sample2, tmp_path / "live.json")
+        assert node.lifecycle("deactivate") == [("deactivate", True, "inactive")]
+        assert node.unheard(sample2)
+        assert node.lifecycle("cleanup", "activate", "shutdown") == [
+            ("cleanup", True, "unconfigured"),
+            ("activate", False, "unconfigured"),
+            ("shutdown", True, "finalized"),
+        ]
+        assert node.proc.wait(60) == 0, node.text()[-3000:]
+    finally:
+        node.stop()
+    assert_live_equals_replay(live, sample2, tmp_path / "replay", det)
+    text = node.text()
+    assert "socialnav: deactivated: unsubscribed, publishing nothing" in text
+    assert "socialnav live: 30 frames processed, 30 cost maps published, 0 skipped" in text
+
+
+def test_ros2_lifecycle_autostart_configures_and_activates_itself(tmp_path, sample2):
+    params = tmp_path / "params.yaml"
+    params.write_text(FAST + LOCKSTEP)
+    node = Node(tmp_path, ["--lifecycle", "autostart", "--params", str(params)])
+    try:
+        node.wait_for("socialnav: configured")
+        assert node.lifecycle("state") == [("state", True, "active")]
+        live = node.play(sample2, tmp_path / "live.json")
+        assert sorted(int(k) for k in live["costmaps"]) == live["images"]
+        assert node.stop() == 0  # SIGTERM while active: a clean stop with the summary
+    finally:
+        node.stop()
+    assert "socialnav live: 30 frames processed, 30 cost maps published" in node.text()
 
 
 def test_ros2_parameters_and_params_file(tmp_path, sample2):
