@@ -33,10 +33,16 @@ from socialnav.pipeline import FrameResult
 from socialnav.replay.recording import replay_recording
 from socialnav.runtime import load_runtime
 
+#: Judging starts once every queue member has a track within this many metres [m].
 MATCH = 0.6
 
 
-def queue_joining(bag: Path, results: list[FrameResult], world: SampleWorld) -> dict[str, float]:
+def queue_joining(
+    bag: Path, results: list[FrameResult], world: SampleWorld, match: float = MATCH
+) -> dict[str, float]:
+    """Does the planner on each frame's cost map join the queue at its end (ground truth
+    scene), from the first frame on which every queue member has a track within ``match``;
+    with no such frame, how near each member's nearest track came."""
     truth = read_ground_truth(bag)
     roles = world.roles()
     queue = tuple(i for i, r in enumerate(roles) if r == "queue")
@@ -45,6 +51,7 @@ def queue_joining(bag: Path, results: list[FrameResult], world: SampleWorld) -> 
     observed = False
     ok = total = 0
     reasons: dict[str, int] = {}
+    nearest = np.full(len(queue), np.inf)
     for r in results:
         if r.costmap is None or r.goal_xy is None:
             continue
@@ -54,8 +61,9 @@ def queue_joining(bag: Path, results: list[FrameResult], world: SampleWorld) -> 
         if not observed:
             if len(tracked) == 0:
                 continue
-            d = np.linalg.norm(gt[list(queue)][:, None] - tracked[None], axis=2)
-            observed = bool(np.all(d.min(axis=1) <= MATCH))
+            d = np.linalg.norm(gt[list(queue)][:, None] - tracked[None], axis=2).min(axis=1)
+            nearest = np.minimum(nearest, d)
+            observed = bool(np.all(d <= match))
             if not observed:
                 continue
         groups = (group,) if ns < t_leave else ()
@@ -65,9 +73,12 @@ def queue_joining(bag: Path, results: list[FrameResult], world: SampleWorld) -> 
         ok += verdict == ""
         if verdict:
             reasons[verdict] = reasons.get(verdict, 0) + 1
-    return {"frames judged": total, "joins the queue at its end %": 100.0 * ok / max(total, 1)} | {
-        f"fails: {k}": v for k, v in reasons.items()
-    }
+    out = {"frames judged": total, "joins the queue at its end %": 100.0 * ok / max(total, 1)}
+    if not observed:
+        out["never judged: nearest track to each queue member, head first [m]"] = [
+            round(float(v), 2) for v in nearest
+        ]
+    return out | {f"fails: {k}": v for k, v in reasons.items()}
 
 
 class Baseline:
@@ -98,6 +109,12 @@ def main() -> None:
         "--full-every", type=int, default=None, help="full size every N frames (default: replay's)"
     )
     p.add_argument("--skip-memory", action="store_true", help="leave out the memory check")
+    p.add_argument(
+        "--match",
+        type=float,
+        default=MATCH,
+        help=f"judge once every queue member has a track within this [m] (default {MATCH})",
+    )
     p.add_argument("--precision", default="auto", help="detector precision: auto, fp32, int8")
     p.add_argument("--threads", type=int, help="threads per detector stream (default: policy's)")
     p.add_argument("--streams", type=int, help="detector streams (default: the policy's)")
@@ -134,7 +151,7 @@ def main() -> None:
             )
             + " (stages overlap in four threads: they add up to more than the wall time)"
         )
-        for k, v in queue_joining(bag, results, world).items():
+        for k, v in queue_joining(bag, results, world, args.match).items():
             print(f"{k}: {v}")
         del results
         if not args.skip_rerun:
