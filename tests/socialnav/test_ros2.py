@@ -50,41 +50,31 @@ class Node:
             cwd=ROOT,
         )
 
-    def play(self, bag: Path, out: Path, *args: str, timeout: float = 400) -> dict:
-        r = subprocess.run(
-            in_network_of(self.proc.pid, [str(PY), str(PLAYER), str(bag), str(out), *args]),
+    def peer(self, script: Path, *args: str, timeout: float) -> subprocess.CompletedProcess:
+        """``script`` run by the ROS 2 Python in the node's network."""
+        return subprocess.run(
+            in_network_of(self.proc.pid, [str(PY), str(script), *args]),
             env=self.env,
             capture_output=True,
             text=True,
             timeout=timeout,
         )
+
+    def play(self, bag: Path, out: Path, *args: str, timeout: float = 400) -> dict:
+        r = self.peer(PLAYER, str(bag), str(out), *args, timeout=timeout)
         assert r.returncode == 0, r.stderr[-3000:] + self.text()[-3000:]
         return json.loads(out.read_text())
 
     def unheard(self, bag: Path, wait_s: float = 5.0) -> bool:
         """Whether a player finds no subscriber to the sensors' topics within ``wait_s``."""
-        cmd = [str(PY), str(PLAYER), str(bag), "/dev/null", "--timeout", str(wait_s)]
-        r = subprocess.run(
-            in_network_of(self.proc.pid, cmd),
-            env=self.env,
-            capture_output=True,
-            text=True,
-            timeout=120,
-        )
+        r = self.peer(PLAYER, str(bag), "/dev/null", "--timeout", str(wait_s), timeout=120)
         return r.returncode == 1 and r.stderr.strip() == "the node never subscribed"
 
     def lifecycle(self, *steps: str) -> list[tuple[str, bool, str]]:
         """Steps of scripts/ros2_lifecycle.py (the lifecycle_msgs services, as a lifecycle
         manager calls them): (step, succeeded, the state after) each."""
         out = self.log.with_name("lifecycle.json")
-        cmd = [str(PY), str(LIFECYCLE), "/socialnav", *steps, "--json", str(out)]
-        r = subprocess.run(
-            in_network_of(self.proc.pid, cmd),
-            env=self.env,
-            capture_output=True,
-            text=True,
-            timeout=300,
-        )
+        r = self.peer(LIFECYCLE, "/socialnav", *steps, "--json", str(out), timeout=300)
         assert r.returncode in (0, 1), r.stderr[-3000:] + self.text()[-3000:]
         return [(x["step"], x["ok"], x["state"]) for x in json.loads(out.read_text())]
 
