@@ -50,6 +50,10 @@ class _Placement:
     def people_of(self, idx: tuple[int, ...]) -> np.ndarray:
         return np.asarray([self.people[i] for i in idx]).reshape(-1, 2)
 
+    def reads_as_queue(self, goal: np.ndarray) -> bool:
+        """Whether a goal here would make some group read as a queue heading for it."""
+        return any(_reads_as_queue(goal, self.people_of(g)) for g in self.groups)
+
     def add(self, pts: np.ndarray) -> tuple[int, ...]:
         start = len(self.people)
         self.people.extend(np.asarray(pts).reshape(-1, 2))
@@ -251,7 +255,7 @@ def _place_goal_behind_group(rng: np.random.Generator, pl: _Placement, spec: Gri
             continue
         if any(region_distance(goal[None], h)[0] < pl.p.goal_group_clearance for h in pl.hulls):
             continue
-        if any(_reads_as_queue(goal, pl.people_of(g)) for g in pl.groups):
+        if pl.reads_as_queue(goal):
             continue
         line = densify(np.vstack([np.zeros(2), goal]), 0.05)
         if path_enters_region(line, hull) and (
@@ -269,7 +273,7 @@ def _place_free_goal(rng: np.random.Generator, pl: _Placement) -> bool:
             continue
         if any(region_distance(goal[None], h)[0] < pl.p.goal_group_clearance for h in pl.hulls):
             continue
-        if any(_reads_as_queue(goal, pl.people_of(g)) for g in pl.groups):
+        if pl.reads_as_queue(goal):
             continue
         pl.goal = goal
         return True
@@ -296,7 +300,7 @@ def _place_goal_near_group(
         others = [h for i, h in enumerate(pl.hulls) if i != k]
         if any(region_distance(goal[None], h)[0] < near[0] for h in others):
             continue
-        if any(_reads_as_queue(goal, pl.people_of(g)) for g in pl.groups):
+        if pl.reads_as_queue(goal):
             continue
         pl.goal = goal
         return True

@@ -32,6 +32,9 @@ def main() -> int:
     p.add_argument("steps", nargs="+", help="state, a transition, or NAME=VALUE")
     p.add_argument("--json", type=Path, help="write the results here")
     args = p.parse_args()
+    for step in args.steps:
+        if step != "state" and step not in TRANSITIONS and "=" not in step:
+            p.error(f"unknown step {step!r}: state, {', '.join(TRANSITIONS)} or NAME=VALUE")
     import rclpy
     from lifecycle_msgs.msg import Transition
     from lifecycle_msgs.srv import ChangeState, GetState
@@ -69,7 +72,7 @@ def main() -> int:
                     request.transition.label = "shutdown"
                 reply = call(change, request)
                 ok = reply is not None and reply.success
-            elif "=" in step:
+            else:  # NAME=VALUE
                 key, value = step.split("=", 1)
                 request = SetParameters.Request()
                 request.parameters = [
@@ -78,8 +81,6 @@ def main() -> int:
                 params.wait_for_service(WAIT_S)
                 reply = call(params, request)
                 ok = reply is not None and all(r.successful for r in reply.results)
-            else:
-                p.error(f"unknown step {step!r}")
             now = state() if step != "shutdown" or not ok else "finalized"
             failed |= not ok
             results.append({"step": step, "ok": ok, "state": now})

@@ -230,12 +230,7 @@ class _Pipeline:
         self.proc = FrameProcessor(detector, model, cfg, self.calibration, name=name)
         self.proc.log = mw.warn
         self.publish = _Publish(mw, cfg)
-        self.rerun = None
-        try:
-            self.rerun = rerun_sink(cfg, name)
-        except BaseException:
-            self.close()
-            raise
+        self.rerun = rerun_sink(cfg, name)
         self.schedule = _Schedule(detector, self.proc, mw)
         self.skipped: Counter[str] = Counter()
         self.wall = 0.0  # from each run's first frame to its end

@@ -298,28 +298,33 @@ def _managed_node(transitions: Transitions) -> type:
     raises fails the transition, with the error logged."""
     from rclpy.lifecycle import LifecycleNode, TransitionCallbackReturn
 
-    def transition(name: str, base: Callable[[Any, Any], Any]) -> Callable[[Any, Any], Any]:
-        def on(node: Any, state: Any) -> Any:
-            done = base(node, state)
+    class SocialnavLifecycleNode(LifecycleNode):
+        def _then(self, name: str, done: Any) -> Any:
             if done != TransitionCallbackReturn.SUCCESS:
                 return done
             try:
                 getattr(transitions, name)()
             except Exception as err:  # a bad parameter, a missing model: the transition fails
-                node.get_logger().error(f"socialnav: {name} failed: {err}")
+                self.get_logger().error(f"socialnav: {name} failed: {err}")
                 return TransitionCallbackReturn.FAILURE
             return TransitionCallbackReturn.SUCCESS
 
-        return on
+        def on_configure(self, state: Any) -> Any:
+            return self._then("configure", super().on_configure(state))
 
-    return type(
-        "SocialnavLifecycleNode",
-        (LifecycleNode,),
-        {
-            f"on_{name}": transition(name, getattr(LifecycleNode, f"on_{name}"))
-            for name in ("configure", "activate", "deactivate", "cleanup", "shutdown")
-        },
-    )
+        def on_activate(self, state: Any) -> Any:
+            return self._then("activate", super().on_activate(state))
+
+        def on_deactivate(self, state: Any) -> Any:
+            return self._then("deactivate", super().on_deactivate(state))
+
+        def on_cleanup(self, state: Any) -> Any:
+            return self._then("cleanup", super().on_cleanup(state))
+
+        def on_shutdown(self, state: Any) -> Any:
+            return self._then("shutdown", super().on_shutdown(state))
+
+    return SocialnavLifecycleNode
 
 
 def _plain(v: Any) -> Any:

@@ -173,3 +173,12 @@ def test_one_table_of_topic_roles():
         _parse_topics(["odom=/odom"])  # the command line and the config refuse the same roles
     with pytest.raises(ConfigError, match="unknown role 'odom'"):
         Config.from_mapping({"topics": {"odom": "/odom"}}, "test")
+
+
+def test_a_lifecycle_node_on_ros1_is_one_line(capsys):
+    # refused before anything is loaded or any master is looked for
+    assert main(["live", "--ros1", "--lifecycle", "managed"]) == 2
+    assert capsys.readouterr().err == (
+        "socialnav: error: a lifecycle (managed) node is ROS 2's: leave --lifecycle out with "
+        "--ros1\n"
+    )
