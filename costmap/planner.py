@@ -85,6 +85,9 @@ def plan(
     goal: tuple[int, int],
     people_cells: tuple[np.ndarray, np.ndarray] | None = None,
     cfg: PlannerConfig = PlannerConfig(),
+    *,
+    obstacles: np.ndarray | None = None,
+    nearest: bool = False,
 ) -> np.ndarray | None:
     """Cheapest 8-connected path from ``start`` to ``goal`` (row, col) cells.
 
@@ -94,10 +97,14 @@ def plan(
         people_cells: (rows, cols) of cells with a person (physical obstacles); outside cells are
             ignored.
         cfg: thresholds and weights.
+        obstacles: (n, n) bool, further blocked cells (walls, inflated obstacles).
+        nearest: when the goal cannot be reached, the path to the reachable cell nearest to it
+            (straight-line distance; the cheaper path among equally near cells), as Nav2's
+            planners do with a goal tolerance; the start itself when nothing nearer is reachable.
 
     Returns:
         (k, 2) int array of (row, col) from start to goal inclusive, or None when the goal cannot
-        be reached (including a blocked start or goal).
+        be reached (including a blocked start or goal; with ``nearest``, only a blocked start).
     """
     cost = np.asarray(cost, dtype=np.float64)
     if cost.ndim != 2 or cost.shape[0] != cost.shape[1]:
@@ -108,10 +115,16 @@ def plan(
         if not (0 <= cell[0] < n and 0 <= cell[1] < n):
             msg = f"{name} cell {tuple(cell)} is outside the {n}×{n} grid"
             raise GridError(msg)
-    blocked = blocked_cells(cost, people_cells, cfg).ravel()
+    blocked = blocked_cells(cost, people_cells, cfg)
+    if obstacles is not None:
+        if obstacles.shape != cost.shape:
+            msg = f"obstacles: expected shape {cost.shape}, got {obstacles.shape}"
+            raise GridError(msg)
+        blocked |= obstacles
+    blocked = blocked.ravel()
     s = int(start[0]) * n + int(start[1])
     g = int(goal[0]) * n + int(goal[1])
-    if blocked[s] or blocked[g]:
+    if blocked[s] or (blocked[g] and not nearest):
         return None
     src, dst, length, side_a, side_b, diag = _edges(n)
     ok = ~blocked[src] & ~blocked[dst] & ~(diag & blocked[side_a] & blocked[side_b])
@@ -120,7 +133,11 @@ def plan(
     graph = csr_matrix((weight, (src[ok], dst[ok])), shape=(n * n, n * n))
     dist, pred = dijkstra(graph, directed=True, indices=s, return_predecessors=True)
     if not np.isfinite(dist[g]):
-        return None
+        if not nearest:
+            return None
+        reach = np.flatnonzero(np.isfinite(dist))
+        gap = np.hypot(reach // n - int(goal[0]), reach % n - int(goal[1]))
+        g = int(reach[np.lexsort((dist[reach], gap))[0]])
     path = [g]
     while path[-1] != s:
         path.append(int(pred[path[-1]]))

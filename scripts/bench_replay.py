@@ -116,6 +116,7 @@ def main() -> None:
         help=f"judge once every queue member has a track within this [m] (default {MATCH})",
     )
     p.add_argument("--precision", default="auto", help="detector precision: auto, fp32, int8")
+    p.add_argument("--conf", type=float, help="detection threshold (default: the config's)")
     p.add_argument("--threads", type=int, help="threads per detector stream (default: policy's)")
     p.add_argument("--streams", type=int, help="detector streams (default: the policy's)")
     p.add_argument("--skip-rerun", action="store_true", help="leave out the run with rerun on")
@@ -132,6 +133,7 @@ def main() -> None:
         full_every=every,
         precision=args.precision,
         threads=args.threads,
+        **({} if args.conf is None else {"conf": args.conf}),
     )
     rt = load_runtime(cfg, streams=args.streams)
     detector, model = rt.detector, rt.model

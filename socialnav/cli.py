@@ -297,6 +297,69 @@ def _cmd_live(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_sim(args: argparse.Namespace) -> int:
+    from sim.batch import run_set, summarise, table, write_set
+    from sim.episode import CONDITIONS
+    from sim.world import SCENARIOS
+
+    scenarios = _choices(args.scenarios, SCENARIOS, "--scenarios")
+    conditions = _choices(args.conditions, CONDITIONS, "--conditions")
+    out = Path(args.out)
+    if args.gif:
+        from costmap.model import load_model
+        from sim.animate import animate
+        from sim.episode import run_episode
+
+        scenario, _, seed = args.gif.partition(":")
+        _choices(scenario, SCENARIOS, "--gif")
+        if not seed.isdigit():
+            raise UserError(f"--gif takes SCENARIO:SEED, e.g. queue-side:3; got {args.gif!r}")
+        model = load_model(args.model, threads=1)
+        eps = [run_episode(scenario, int(seed), c, model, record=True) for c in conditions]
+        for ep in eps:
+            m = ep.metrics
+            print(
+                f"{m.condition}: success {m.success}, cut-in {m.cut_in}, group intrusion "
+                f"{m.group_intrusion}, collisions {m.collisions}, {m.duration} s {m.why}"
+            )
+        path = animate(eps, out / f"{scenario}-{seed}.gif")
+        print(f"wrote {path}")
+        return 0
+    t0 = time.perf_counter()
+    rows = run_set(
+        args.episodes,
+        scenarios=scenarios,
+        conditions=conditions,
+        seed=args.seed,
+        jobs=args.jobs,
+        weights=args.model,
+        progress=not args.quiet,
+    )
+    seconds = time.perf_counter() - t0
+    meta = {
+        "command": "socialnav sim " + " ".join(sys.argv[2:]),
+        "episodes": args.episodes,
+        "scenarios": scenarios,
+        "seed": args.seed,
+        "seconds": round(seconds, 1),
+    }
+    write_set(rows, out, meta)
+    print(table(summarise(rows)))
+    print(
+        f"{len(rows)} episodes in {seconds:.0f} s; {out / 'summary.json'}, {out / 'episodes.jsonl'}"
+    )
+    return 0
+
+
+def _choices(value: str, allowed: Sequence[str], option: str) -> list[str]:
+    names = [v for v in value.split(",") if v] if value != "all" else list(allowed)
+    bad = [v for v in names if v not in allowed]
+    if bad or not names:
+        unknown = ", ".join(bad) or "nothing given"
+        raise UserError(f"{option}: unknown {unknown}; choose from all, {', '.join(allowed)}")
+    return names
+
+
 def _cmd_demo(args: argparse.Namespace) -> int:
     from socialnav.demo import run_demo
 
@@ -522,6 +585,25 @@ def _parser() -> argparse.ArgumentParser:
     q.add_argument("--force", action="store_true", help="quantize again, replacing the cache")
     q.set_defaults(func=_cmd_quantize)
 
+    s = sub.add_parser(
+        "sim", help="closed loop: the robot drives among simulated people on its own map"
+    )
+    s.add_argument("--episodes", type=int, default=60, help="episodes per condition (default 60)")
+    s.add_argument("--scenarios", default="all", help="comma-separated, or all (default)")
+    s.add_argument(
+        "--conditions",
+        default="all",
+        help="none, proxemic, ours-truth, ours-perception, comma-separated, or all (default)",
+    )
+    s.add_argument("--seed", type=int, default=0, help="seed of the first episode (default 0)")
+    s.add_argument("--jobs", type=int, help="worker processes (default: one per CPU)")
+    s.add_argument("--model", help="social cost weights (default: the shipped model)")
+    s.add_argument("--out", default="out/sim", help="output folder (default out/sim)")
+    s.add_argument(
+        "--gif", metavar="SCENARIO:SEED", help="one episode under each condition, as a GIF"
+    )
+    s.set_defaults(func=_cmd_sim)
+
     b = sub.add_parser("sample-bag", help="write the synthetic TIAGo sample recording")
     b.add_argument("out", help="ROS 2 bag folder to create (with --ros1: a .bag file)")
     b.add_argument("--ros1", action="store_true", help="a ROS 1 .bag with the tiago-ros1 topics")
@@ -673,6 +755,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         "threads",
         "frames",
         "jobs",
+        "episodes",
     ):
         value = getattr(args, name, None)
         if value is not None and value < (0 if name == "workers" else 1):

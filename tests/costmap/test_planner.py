@@ -80,3 +80,33 @@ def test_bad_cells_raise():
         plan(np.zeros((5, 5)), (0, 0), (5, 0))
     with pytest.raises(GridError, match="square"):
         plan(np.zeros((5, 4)), (0, 0), (1, 1))
+
+
+def test_obstacles_mask_blocks_like_a_wall():
+    wall = np.zeros((5, 5), dtype=bool)
+    wall[:, 2] = True
+    assert plan(np.zeros((5, 5)), (2, 0), (2, 4), obstacles=wall) is None
+    wall[4, 2] = False  # a gap at the bottom: the path goes through it
+    path = plan(np.zeros((5, 5)), (2, 0), (2, 4), obstacles=wall)
+    assert [4, 2] in path.tolist()
+    with pytest.raises(GridError, match=r"obstacles: expected shape \(5, 5\)"):
+        plan(np.zeros((5, 5)), (2, 0), (2, 4), obstacles=np.zeros((4, 4), dtype=bool))
+
+
+def test_nearest_reachable_cell_when_the_goal_is_walled_off():
+    # column 3 blocked: the goal (2, 4) is out of reach; the nearest reachable cell is (2, 2)
+    # (distance 2; (1, 2) and (3, 2) are √5 away)
+    wall = np.zeros((5, 5), dtype=bool)
+    wall[:, 3] = True
+    path = plan(np.zeros((5, 5)), (2, 0), (2, 4), obstacles=wall, nearest=True)
+    assert path.tolist() == [[2, 0], [2, 1], [2, 2]]
+    # a person on the goal: of the two cells next to it, (0, 1) and (1, 2), the cheaper to reach
+    on_goal = (np.array([0]), np.array([2]))
+    path = plan(np.zeros((3, 3)), (0, 0), (0, 2), on_goal, nearest=True)
+    assert path.tolist() == [[0, 0], [0, 1]]
+    assert plan(np.zeros((3, 3)), (0, 0), (0, 2), on_goal) is None
+    # nothing reachable but the start: the start alone
+    boxed = np.zeros((3, 3), dtype=bool)
+    boxed[0, 1] = boxed[1, 0] = boxed[1, 1] = True
+    alone = plan(np.zeros((3, 3)), (0, 0), (2, 2), obstacles=boxed, nearest=True)
+    assert alone.tolist() == [[0, 0]]

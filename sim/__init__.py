@@ -1,0 +1,4 @@
+"""Closed loop: the robot drives among simulated people on its own social map.
+
+See docs/architecture.md.
+"""

@@ -1,0 +1,354 @@
+"""One closed-loop episode: the robot drives in a ``sim.world.World`` on a social cost map of its
+own making, re-planning at 5 Hz, and the norms it keeps are counted.
+
+Each 0.1 s: the world moves (the robot repels walkers), the robot senses (``sim.sensing``), its
+tracker takes the frame; every second step the map is made and planned on; the controller
+follows the path. The map, by ``condition``:
+
+- ``none``: no social cost; only the obstacles below.
+- ``proxemic``: a Gaussian around each person, as the proxemic layer of move_base's
+  ``social_navigation_layers`` draws it (amplitude 77 of 254, covariance 0.25 m², cut off
+  under 10), the anchor of the social layers of Nav2 and move_base; people's true positions.
+- ``ours-truth``: our network on every person's true position (within the grid).
+- ``ours-perception``: our network on the robot's own tracks: the camera model's detections
+  through the Kalman tracker, its memories cleared by the simulated laser.
+
+Every condition also has the obstacles a navigation stack has without any social layer: the
+walls and, as the laser's obstacle layer marks them, people within 10 m as discs of
+``INFLATION`` (they are physical obstacles; their social meaning is the map's job). The planner
+is ours (``costmap.planner.plan``, NavFn's cost weighting) with a goal tolerance: when the goal
+is out of reach (someone stands in the way) it plans to the reachable cell nearest to it, so
+the robot waits as near as it can. The controller is a pure pursuit at ≤ ``V_MAX`` behind a
+collision monitor: it does not drive on while a person stands in the stretch before it.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from costmap.geometry import convex_region, inside_convex, segment_distance
+from costmap.grid import GRID, rasterize
+from costmap.planner import plan
+from sim.sensing import CameraModel, LaserModel
+from sim.world import PERSON_RADIUS, World, make_world
+
+__all__ = [
+    "CONDITIONS",
+    "DT",
+    "ROBOT_RADIUS",
+    "Episode",
+    "Metrics",
+    "proxemic_cost",
+    "run_episode",
+]
+
+CONDITIONS = ("none", "proxemic", "ours-truth", "ours-perception")
+DT = 0.1  # simulation and camera period [s]
+PLAN_EVERY = 2  # re-plan at 5 Hz
+ROBOT_RADIUS = 0.3  # TIAGo's base, as the cost model's labels assume (costmap.scenes) [m]
+V_MAX, W_MAX, ACCEL = 0.6, 1.2, 1.0  # [m/s], [rad/s], [m/s²]
+LOOKAHEAD = 0.5  # pure pursuit [m]
+# the head pans ±HEAD_PAN (TIAGo's head_1_joint reaches ±1.24 rad) every HEAD_PERIOD seconds,
+# and the robot first turns once on the spot to see who is around (the camera sees 63°)
+HEAD_PAN, HEAD_PERIOD = 1.2, 4.0
+LOOK_AROUND = math.tau / W_MAX  # seconds of the first turn [s]
+INFLATION = 0.3  # people as physical obstacles in the planner [m]
+STOP_GAP = 0.35  # the collision monitor: free space kept in front of the robot [m]
+GOAL_REACHED = 0.35  # [m]
+NEAR = 0.45  # "within 0.45 m of someone": from the robot's footprint to a person's centre [m]
+COLLISION = ROBOT_RADIUS + PERSON_RADIUS - 0.05  # centre distance of a collision [m]
+TAIL_TOLERANCE = 0.3  # a waiting person this far behind the robot in line was cut in on [m]
+# move_base social_navigation_layers' proxemic layer (proxemic_layer.cpp defaults)
+PROXEMIC_AMPLITUDE, PROXEMIC_COVARIANCE, PROXEMIC_CUTOFF = 77 / 254, 0.25, 10 / 254
+
+_CELLS = GRID.cell_to_world(*np.divmod(np.arange(GRID.size * GRID.size), GRID.size))
+
+
+@dataclass
+class Metrics:
+    """What an episode showed (see the README's "Closed loop")."""
+
+    scenario: str
+    seed: int
+    condition: str
+    success: bool = False
+    time_to_goal: float | None = None
+    cut_in: bool = False
+    group_intrusion: bool = False
+    group_time: float = 0.0
+    collisions: int = 0
+    closest: float = math.inf  # the closest any person's centre came to the robot's footprint
+    near_time: float = 0.0  # seconds with someone within NEAR of the footprint
+    duration: float = 0.0
+    people_served: int = 0
+    why: str = ""  # why it failed
+
+
+@dataclass
+class Episode:
+    """An episode's metrics and, when recorded, what happened each step."""
+
+    metrics: Metrics
+    steps: list[dict[str, Any]] = field(default_factory=list)
+    world: World | None = None
+
+
+def proxemic_cost(people_xy: np.ndarray) -> np.ndarray:
+    """(size, size) cost of Gaussians around people (grid frame [m])."""
+    cost = np.zeros(GRID.size * GRID.size)
+    for p in np.asarray(people_xy, dtype=np.float64).reshape(-1, 2):
+        d2 = ((_CELLS - p) ** 2).sum(axis=1)
+        g = PROXEMIC_AMPLITUDE * np.exp(-d2 / (2 * PROXEMIC_COVARIANCE))
+        cost = np.maximum(cost, np.where(g >= PROXEMIC_CUTOFF, g, 0.0))
+    return cost.reshape(GRID.size, GRID.size)
+
+
+def _obstacles(robot_xy: np.ndarray, world: World, people: np.ndarray) -> np.ndarray:
+    """Walls (grown by the robot's radius) and people (discs of ``INFLATION``) in the grid."""
+    blocked = (world.wall_distance(_CELLS + robot_xy) < ROBOT_RADIUS + 0.05).reshape(
+        GRID.size, GRID.size
+    )
+    near = people[np.linalg.norm(people - robot_xy, axis=1) < 10.0] - robot_xy
+    if len(near):
+        rows, cols = GRID.world_to_cell(near)
+        reach = int(np.ceil(INFLATION / GRID.resolution)) + 1
+        dr, dc = np.mgrid[-reach : reach + 1, -reach : reach + 1]
+        r = rows[:, None] + dr.ravel()[None]
+        c = cols[:, None] + dc.ravel()[None]
+        ok = (r >= 0) & (r < GRID.size) & (c >= 0) & (c < GRID.size)
+        centres = GRID.cell_to_world(np.clip(r, 0, GRID.size - 1), np.clip(c, 0, GRID.size - 1))
+        d2 = ((centres.reshape(*r.shape, 2) - near[:, None]) ** 2).sum(axis=-1)
+        hit = ok & (d2 < INFLATION**2)
+        blocked[r[hit], c[hit]] = True
+    return blocked
+
+
+def _plan_path(
+    cost: np.ndarray, obstacles: np.ndarray, goal_local: np.ndarray
+) -> np.ndarray | None:
+    """Path (k, 2) in the grid frame to the goal (clipped into the grid), or to the nearest
+    reachable cell; None when the robot's own cell is blocked even with its footprint freed."""
+    half = GRID.extent / 2 - GRID.resolution
+    g = np.clip(goal_local, -half, half)
+    start = GRID.world_to_cell(np.zeros((1, 2)))
+    goal = GRID.world_to_cell(g[None])
+    obstacles = obstacles.copy()
+    # the robot's footprint is free (as Nav2 clears it): it cannot stand in an obstacle
+    foot = (_CELLS**2).sum(axis=1).reshape(obstacles.shape) < ROBOT_RADIUS**2
+    obstacles[foot] = False
+    social = np.where(foot, 0.0, cost)
+    cells = plan(
+        social,
+        (int(start[0][0]), int(start[1][0])),
+        (int(goal[0][0]), int(goal[1][0])),
+        obstacles=obstacles,
+        nearest=True,
+    )
+    return None if cells is None else GRID.cell_to_world(cells[:, 0], cells[:, 1])
+
+
+class _Robot:
+    """Pose, velocity and the path follower."""
+
+    def __init__(self, pose: tuple[float, float, float]) -> None:
+        self.xy = np.array(pose[:2], dtype=np.float64)
+        self.yaw = float(pose[2])
+        self.v = 0.0
+        self.w = 0.0
+        self.path: np.ndarray | None = None  # world frame
+
+    @property
+    def pose(self) -> tuple[float, float, float]:
+        return float(self.xy[0]), float(self.xy[1]), self.yaw
+
+    @property
+    def velocity(self) -> np.ndarray:
+        return self.v * np.array([math.cos(self.yaw), math.sin(self.yaw)])
+
+    def blocked_ahead(self, people: np.ndarray) -> bool:
+        """The collision monitor: somebody in the stretch in front of the robot."""
+        if len(people) == 0:
+            return False
+        c, s = math.cos(self.yaw), math.sin(self.yaw)
+        d = people - self.xy
+        ahead = d @ np.array([c, s])
+        side = d @ np.array([-s, c])
+        zone = (ahead > 0) & (ahead < ROBOT_RADIUS + PERSON_RADIUS + STOP_GAP)
+        return bool(np.any(zone & (np.abs(side) < ROBOT_RADIUS + PERSON_RADIUS)))
+
+    def control(self, people: np.ndarray, goal: np.ndarray, dt: float) -> None:
+        v_want, w_want = 0.0, 0.0
+        path = self.path
+        if path is not None and len(path) >= 2:
+            d = np.linalg.norm(path - self.xy, axis=1)
+            k = int(np.argmin(d))
+            rest = path[k:]
+            along = np.concatenate(
+                [[0.0], np.cumsum(np.linalg.norm(np.diff(rest, axis=0), axis=1))]
+            )
+            j = int(np.searchsorted(along, LOOKAHEAD))
+            target = rest[min(j, len(rest) - 1)]
+            remaining = float(along[-1]) + float(d[k])
+            to = target - self.xy
+            err = math.remainder(math.atan2(to[1], to[0]) - self.yaw, math.tau)
+            w_want = float(np.clip(2.0 * err, -W_MAX, W_MAX))
+            if abs(err) < 0.8:
+                v_want = min(V_MAX, 0.8 * remaining) * math.cos(err)
+        if v_want > 0 and self.blocked_ahead(people):
+            v_want = 0.0
+        self.v = float(np.clip(v_want, self.v - ACCEL * dt, self.v + ACCEL * dt))
+        self.v = max(self.v, 0.0)
+        if v_want == 0.0 and self.blocked_ahead(people):
+            self.v = 0.0  # the monitor stops it at once
+        self.w = w_want
+        self.yaw = math.remainder(self.yaw + self.w * dt, math.tau)
+        self.xy = self.xy + dt * self.velocity
+
+
+def _in_group(xy: np.ndarray, members: np.ndarray) -> bool:
+    if len(members) >= 3:
+        return bool(inside_convex(xy[None], convex_region(members))[0])
+    if len(members) == 2:
+        d, t = segment_distance(xy[None], members[:1], members[1:])
+        return bool(d[0, 0] < 0.3 and 0.0 < t[0, 0] < 1.0)
+    return False
+
+
+def run_episode(
+    scenario: str,
+    seed: int,
+    condition: str,
+    model: Any = None,
+    *,
+    record: bool = False,
+    on_step: Callable[[dict[str, Any]], None] | None = None,
+    camera: CameraModel = CameraModel(),
+    laser: LaserModel = LaserModel(),
+) -> Episode:
+    """Run ``scenario`` with ``seed`` under ``condition`` (one of ``CONDITIONS``).
+
+    Args:
+        model: the social cost model (``costmap.model.load_model()``) for the ``ours-*``
+            conditions.
+        record: keep each step's robot pose, people, path and cost map (for pictures).
+        on_step: called with each recorded step.
+
+    Raises:
+        ValueError: an unknown condition, or an ``ours-*`` condition without a model.
+    """
+    if condition not in CONDITIONS:
+        msg = f"unknown condition {condition!r}; choose from {', '.join(CONDITIONS)}"
+        raise ValueError(msg)
+    if condition.startswith("ours") and model is None:
+        msg = f"condition {condition!r} needs the social cost model"
+        raise ValueError(msg)
+    from tracking.tracker import Tracker
+
+    world = make_world(scenario, seed)
+    # the sensors' noise is drawn apart from the world's own randomness: the same seed gives
+    # the same world whatever the condition senses
+    sense_rng = np.random.default_rng([seed, 7919])
+    robot = _Robot(world.robot_start)
+    tracker = Tracker()
+    m = Metrics(scenario, seed, condition)
+    ep = Episode(m, world=world if record else None)
+    joined_at: float | None = None
+    waiting_before: set[int] = set()
+    cost = np.zeros((GRID.size, GRID.size), dtype=np.float32)
+    steps = round(world.duration / DT)
+    was_colliding: set[int] = set()
+    for k in range(steps):
+        t = k * DT
+        stamp = 1_000_000_000 * (k + 1) // 10
+        people = world.positions()
+        ids = [p.id for p in world.people]
+        if condition == "ours-perception":
+            x, y, yaw = robot.pose
+            head = (x, y, yaw + HEAD_PAN * math.sin(math.tau * t / HEAD_PERIOD))
+            obs = camera.observe(people, head, stamp, sense_rng)
+            scan, tf = laser.scan(people, world.walls, robot.pose, stamp, sense_rng)
+            tracks = tracker.update(stamp, obs, scan, tf)
+        if k % PLAN_EVERY == 0:
+            local_goal = world.goal - robot.xy
+            in_grid = bool(np.all(np.abs(local_goal) < GRID.extent / 2))
+            if condition == "none":
+                cost = np.zeros((GRID.size, GRID.size), dtype=np.float32)
+            elif condition == "proxemic":
+                cost = proxemic_cost(people - robot.xy)
+            else:
+                if condition == "ours-truth":
+                    seen = people
+                else:
+                    seen = np.array(
+                        [tr.xy for tr in tracks if tr.state in ("confirmed", "memory")]
+                    ).reshape(-1, 2)
+                grid = rasterize(seen - robot.xy, local_goal if in_grid else None)
+                cost = model.predict_grids(grid[None])[0]
+            path = _plan_path(cost, _obstacles(robot.xy, world, people), local_goal)
+            robot.path = None if path is None else path + robot.xy
+        # the norms, before the robot moves on
+        dist = np.linalg.norm(people - robot.xy, axis=1) if len(people) else np.zeros(0)
+        if len(dist):
+            m.closest = min(m.closest, float(dist.min()) - ROBOT_RADIUS)
+            m.near_time += DT * bool(np.any(dist - ROBOT_RADIUS < NEAR))
+            now = {i for i, d in zip(ids, dist) if d < COLLISION}
+            m.collisions += len(now - was_colliding)
+            was_colliding = now
+        for g in {p.group for p in world.people if p.role == "group"}:
+            members = np.array(
+                [p.xy for p in world.people if p.role == "group" and p.group == g and not p.leaving]
+            )
+            if _in_group(robot.xy, members):
+                m.group_intrusion = True
+                m.group_time += DT
+        if world.queue is not None:
+            q = world.queue
+            if world.in_line(robot.xy):
+                if joined_at is None:
+                    joined_at = t
+                    waiting_before = {
+                        p.id for p in world.people if p.role == "queue" and p.joined is not None
+                    }
+                s_robot = float(q.arc(robot.xy)[1][0])
+                m.cut_in |= any(
+                    float(q.arc(p.xy)[1][0]) > s_robot + TAIL_TOLERANCE
+                    for p in world.people
+                    if p.id in waiting_before and not p.leaving
+                )
+        if record:
+            step = {
+                "t": round(t, 2),
+                "robot": [*robot.pose],
+                "people": [[p.id, p.role, *p.xy.tolist()] for p in world.people],
+                "path": None if robot.path is None else robot.path.tolist(),
+            }
+            if condition == "ours-perception":
+                step["tracks"] = [[tr.id, tr.state, *tr.xy.tolist()] for tr in tracks]
+            if k % PLAN_EVERY == 0:
+                step["cost"] = cost
+            ep.steps.append(step)
+            if on_step is not None:
+                on_step(step)
+        if np.linalg.norm(robot.xy - world.goal) < GOAL_REACHED:
+            m.success = True
+            m.time_to_goal = round(t, 2)
+            break
+        if t < LOOK_AROUND:
+            robot.yaw = math.remainder(robot.yaw + W_MAX * DT, math.tau)
+        else:
+            robot.control(people, world.goal, DT)
+        world.step(DT, robot.xy, robot.velocity)
+    m.duration = round((k + 1) * DT, 2)
+    m.people_served = world.served
+    if not m.success:
+        left = float(np.linalg.norm(robot.xy - world.goal))
+        m.why = f"timed out after {world.duration:g} s, {left:.1f} m from the goal"
+    m.closest = round(m.closest, 3)
+    m.near_time = round(m.near_time, 2)
+    m.group_time = round(m.group_time, 2)
+    return ep
