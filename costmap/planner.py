@@ -88,6 +88,7 @@ def plan(
     *,
     obstacles: np.ndarray | None = None,
     nearest: bool = False,
+    transient: np.ndarray | None = None,
 ) -> np.ndarray | None:
     """Cheapest 8-connected path from ``start`` to ``goal`` (row, col) cells.
 
@@ -101,6 +102,11 @@ def plan(
         nearest: when the goal cannot be reached, the path to the reachable cell nearest to it
             (straight-line distance; the cheaper path among equally near cells), as Nav2's
             planners do with a goal tolerance; the start itself when nothing nearer is reachable.
+        transient: (n, n) bool, the cells of ``obstacles`` that may clear (people standing
+            about). With ``nearest``, "nearest" is then the least cost to go on to the goal as
+            if they were free: the robot goes as far along its way as they let it (it waits
+            behind the last person of a queue, not beside its head); the straight-line distance
+            decides among equals (and alone when no way goes on to the goal).
 
     Returns:
         (k, 2) int array of (row, col) from start to goal inclusive, or None when the goal cannot
@@ -136,8 +142,17 @@ def plan(
         if not nearest:
             return None
         reach = np.flatnonzero(np.isfinite(dist))
-        gap = np.hypot(reach // n - int(goal[0]), reach % n - int(goal[1]))
-        g = int(reach[np.lexsort((dist[reach], gap))[0]])
+        near = np.hypot(reach // n - int(goal[0]), reach % n - int(goal[1]))
+        keys: tuple[np.ndarray, ...] = (dist[reach], near)
+        if transient is not None:
+            free = blocked.reshape(n, n) & ~transient.astype(bool)
+            ok = ~free.ravel()[src] & ~free.ravel()[dst]
+            ok &= ~(diag & free.ravel()[side_a] & free.ravel()[side_b])
+            w = length[ok] * (1.0 + cfg.cost_weight * 0.5 * (flat[src[ok]] + flat[dst[ok]]))
+            # edge weights are symmetric: the cost from the goal is the cost to go to it
+            to_go = dijkstra(csr_matrix((w, (src[ok], dst[ok])), shape=(n * n, n * n)), indices=g)
+            keys = (*keys, to_go[reach])  # first; where nothing goes on to the goal, all inf
+        g = int(reach[np.lexsort(keys)[0]])
     path = [g]
     while path[-1] != s:
         path.append(int(pred[path[-1]]))

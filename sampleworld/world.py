@@ -41,6 +41,7 @@ __all__ = [
     "GROUND_TRUTH_TOPIC",
     "LEG_RADIUS",
     "SAMPLE_VERSION",
+    "Actor",
     "SampleWorld",
     "Sprite",
     "read_ground_truth",
@@ -81,8 +82,9 @@ class Sprite:
 
 
 @dataclass(frozen=True)
-class _Person:
-    """A scripted person: ``path(t) -> xy`` [m], height [m], sprite index, role."""
+class Actor:
+    """A person in the picture: ``path(t) -> xy`` [m] (the script's; a world that places people
+    itself overrides ``SampleWorld.people_xy``), height [m], sprite index, role."""
 
     path: Callable[[float], np.ndarray]
     height: float
@@ -148,6 +150,8 @@ class SampleWorld:
         seed: seeds the sensor noise.
         duration: seconds of recording.
         rate: camera rate [Hz].
+        room: the room's walls (x_min, x_max, y_min, y_max) [m], a box around everything.
+        counter: the counter's box (x_min, x_max, y_min, y_max, height) [m], or None.
     """
 
     sprites: list[Sprite]
@@ -155,8 +159,10 @@ class SampleWorld:
     seed: int = 0
     duration: float = 24.0
     rate: float = 10.0
+    room: tuple[float, float, float, float] = ROOM
+    counter: tuple[float, float, float, float, float] | None = COUNTER
     camera: CameraModel = field(init=False)
-    people: list[_Person] = field(init=False)
+    people: list[Actor] = field(init=False)
 
     def __post_init__(self) -> None:
         if not self.sprites:
@@ -174,7 +180,11 @@ class SampleWorld:
         )
         self._rays = self._pixel_rays()
         self.people = self._script()
-        # robot path: cubic Bézier from the start to 1 m behind the tail, arc-length timed
+        self._drive()
+
+    def _drive(self) -> None:
+        """The robot's path: a cubic Bézier from the start to 1 m behind the tail, arc-length
+        timed."""
         tail = self.people[4].path(0.0)
         back = tail - self.people[3].path(0.0)
         back /= np.linalg.norm(back)
@@ -189,16 +199,16 @@ class SampleWorld:
 
     # --- the script ------------------------------------------------------------------------
 
-    def _script(self) -> list[_Person]:
+    def _script(self) -> list[Actor]:
         rng = np.random.default_rng(7)  # fixed layout, independent of the noise seed
-        people: list[_Person] = []
+        people: list[Actor] = []
         # queue: from the goal back towards -x, bending slightly, spacing 0.75-0.95 m
         heading = math.radians(188.0)
         p = GOAL.copy()
         for _ in range(5):
             heading += math.radians(rng.uniform(-4.0, 4.0))
             p = p + rng.uniform(0.75, 0.95) * np.array([math.cos(heading), math.sin(heading)])
-            people.append(_Person(_still(tuple(p)), rng.uniform(1.62, 1.85), len(people), "queue"))
+            people.append(Actor(_still(tuple(p)), rng.uniform(1.62, 1.85), len(people), "queue"))
         # group of three talking, left of the robot's final position, clear of the queue's
         # entrance; the member nearest the robot's final heading walks away at 20 s
         centre = np.array([5.4, 4.0])
@@ -208,11 +218,11 @@ class SampleWorld:
             )
             path = _walk(tuple(xy), (9.5, 4.2), 20.0, 0.9) if k == 1 else _still(tuple(xy))
             people.append(
-                _Person(path, rng.uniform(1.62, 1.85), len(people), "leaver" if k == 1 else "group")
+                Actor(path, rng.uniform(1.62, 1.85), len(people), "leaver" if k == 1 else "group")
             )
         # passer-by walking across the room in front of the robot
         people.append(
-            _Person(_walk((7.8, -4.4), (2.6, 4.4), 3.0, 0.8), 1.75, len(people), "passer-by")
+            Actor(_walk((7.8, -4.4), (2.6, 4.4), 3.0, 0.8), 1.75, len(people), "passer-by")
         )
         return people
 
@@ -307,7 +317,7 @@ class SampleWorld:
         pose = self.camera_pose(ns)
         R, o = pose.rotation, pose.translation
         d = self._rays @ R.T  # world direction per pixel, scaled so that s = optical z
-        z, rgb = _background(o, d)
+        z, rgb = _background(o, d, self.room, self.counter)
         z_room = z.copy()
         people = self.people_xy(ns)
         n = len(people)
@@ -334,7 +344,7 @@ class SampleWorld:
         )
 
     def _billboard(
-        self, k: int, xy: np.ndarray, person: _Person, pose: Transform, d: np.ndarray
+        self, k: int, xy: np.ndarray, person: Actor, pose: Transform, d: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
         """Pixels (flat indices), depth and colour where person ``k`` covers the image."""
         o = pose.translation
@@ -432,7 +442,7 @@ class SampleWorld:
         a_min = -(n - 1) * inc / 2.0
         ang = yaw + a_min + inc * np.arange(n)
         d = np.stack([np.cos(ang), np.sin(ang)], axis=1)
-        r = _ray_boxes_2d(o, d)
+        r = _ray_boxes_2d(o, d, self.room, self.counter)
         for xy in self.people_xy(ns):
             r = np.minimum(r, _ray_circle(o, d, xy, LEG_RADIUS))
         r = r + rng.normal(0.0, 0.01, size=r.shape)
@@ -440,7 +450,12 @@ class SampleWorld:
         return Scan(ns, "base_laser_link", a_min, inc, r, 0.05, 25.0)
 
 
-def _background(o: np.ndarray, d: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def _background(
+    o: np.ndarray,
+    d: np.ndarray,
+    room: tuple[float, float, float, float] = ROOM,
+    counter: tuple[float, float, float, float, float] | None = COUNTER,
+) -> tuple[np.ndarray, np.ndarray]:
     """Depth (s along the rays) and colour of the room: floor, walls, ceiling and counter."""
     d = d.astype(np.float32)
     dx, dy, dz = (np.ascontiguousarray(d[:, i]) for i in range(3))
@@ -448,23 +463,27 @@ def _background(o: np.ndarray, d: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     with np.errstate(divide="ignore", invalid="ignore"):
         # inside a box every ray leaves through one of three planes: min over the axes
         t_z = np.where(dz < 0, -oz / dz, (np.float32(CEILING) - oz) / dz)
-        t_x = np.where(dx > 0, (np.float32(ROOM[1]) - ox) / dx, (np.float32(ROOM[0]) - ox) / dx)
-        t_y = np.where(dy > 0, (np.float32(ROOM[3]) - oy) / dy, (np.float32(ROOM[2]) - oy) / dy)
+        t_x = np.where(dx > 0, (np.float32(room[1]) - ox) / dx, (np.float32(room[0]) - ox) / dx)
+        t_y = np.where(dy > 0, (np.float32(room[3]) - oy) / dy, (np.float32(room[2]) - oy) / dy)
         t_z[~np.isfinite(t_z)] = np.inf
         t_x[~np.isfinite(t_x)] = np.inf
         t_y[~np.isfinite(t_y)] = np.inf
         s = np.minimum(np.minimum(t_z, t_x), t_y)
         # kind: 0 floor, 1 ceiling, 2 wall at constant x, 3 wall at constant y, 4 counter
         kind = np.where(s == t_z, np.where(dz < 0, 0, 1), np.where(s == t_x, 2, 3)).astype(np.int8)
-        lo = np.array([COUNTER[0], COUNTER[2], 0.0], np.float32)
-        hi = np.array([COUNTER[1], COUNTER[3], COUNTER[4]], np.float32)
-        inv = 1.0 / d
-        t1, t2 = (lo - o.astype(np.float32)) * inv, (hi - o.astype(np.float32)) * inv
-        tn = np.nanmax(np.minimum(t1, t2), axis=1)
-        tf = np.nanmin(np.maximum(t1, t2), axis=1)
-    box = (tn <= tf) & (tn > 0) & (tn < s)
-    s[box] = tn[box]
-    kind[box] = 4
+        if counter is not None:
+            lo = np.array([counter[0], counter[2], 0.0], np.float32)
+            hi = np.array([counter[1], counter[3], counter[4]], np.float32)
+            inv = 1.0 / d
+            t1, t2 = (lo - o.astype(np.float32)) * inv, (hi - o.astype(np.float32)) * inv
+            tn = np.nanmax(np.minimum(t1, t2), axis=1)
+            tf = np.nanmin(np.maximum(t1, t2), axis=1)
+    box = (
+        (tn <= tf) & (tn > 0) & (tn < s) if counter is not None else np.zeros(len(s), dtype=bool)
+    )
+    if counter is not None:
+        s[box] = tn[box]
+        kind[box] = 4
     px, py, pz = ox + s * dx, oy + s * dy, oz + s * dz
     rgb = np.empty((len(d), 3), dtype=np.float32)
     # floor: 0.6 m tiles with dark grout
@@ -505,13 +524,20 @@ def _noisy_depth(z: np.ndarray, rng: np.random.Generator) -> np.ndarray:
     return out.astype(np.float32)
 
 
-def _ray_boxes_2d(o: np.ndarray, d: np.ndarray) -> np.ndarray:
+def _ray_boxes_2d(
+    o: np.ndarray,
+    d: np.ndarray,
+    room: tuple[float, float, float, float] = ROOM,
+    counter: tuple[float, float, float, float, float] | None = COUNTER,
+) -> np.ndarray:
     """Range to the room's walls (from inside) and the counter (from outside)."""
     with np.errstate(divide="ignore", invalid="ignore"):
-        tx = np.where(d[:, 0] > 0, (ROOM[1] - o[0]) / d[:, 0], (ROOM[0] - o[0]) / d[:, 0])
-        ty = np.where(d[:, 1] > 0, (ROOM[3] - o[1]) / d[:, 1], (ROOM[2] - o[1]) / d[:, 1])
+        tx = np.where(d[:, 0] > 0, (room[1] - o[0]) / d[:, 0], (room[0] - o[0]) / d[:, 0])
+        ty = np.where(d[:, 1] > 0, (room[3] - o[1]) / d[:, 1], (room[2] - o[1]) / d[:, 1])
         r = np.fmin(tx, ty)
-        lo, hi = np.array([COUNTER[0], COUNTER[2]]), np.array([COUNTER[1], COUNTER[3]])
+        if counter is None:
+            return r
+        lo, hi = np.array([counter[0], counter[2]]), np.array([counter[1], counter[3]])
         t1, t2 = (lo - o) / d, (hi - o) / d
         tn = np.nanmax(np.minimum(t1, t2), axis=1)
         tf = np.nanmin(np.maximum(t1, t2), axis=1)

@@ -11,7 +11,10 @@ follows the path. The map, by ``condition``:
   under 10), the anchor of the social layers of Nav2 and move_base; people's true positions.
 - ``ours-truth``: our network on every person's true position (within the grid).
 - ``ours-perception``: our network on the robot's own tracks: the camera model's detections
-  through the Kalman tracker, its memories cleared by the simulated laser.
+  through the Kalman tracker, its memories cleared by the simulated laser (``FastPerception``).
+- ``ours-pipeline``: our network on the tracks of the whole pipeline, given as ``perception``
+  (``socialnav.simulate.PipelinePerception``: rendered RGB-D frames through YOLOv8, the floor
+  and the tracker, written as a recording).
 
 Every condition also has the obstacles a navigation stack has without any social layer: the
 walls and, as the laser's obstacle layer marks them, people within 10 m as discs of
@@ -27,7 +30,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 
@@ -36,18 +39,24 @@ from costmap.grid import GRID, rasterize
 from costmap.planner import plan
 from sim.sensing import CameraModel, LaserModel
 from sim.world import PERSON_RADIUS, World, make_world
+from tracking.tracker import Track
 
 __all__ = [
     "CONDITIONS",
     "DT",
+    "PIPELINE",
     "ROBOT_RADIUS",
     "Episode",
+    "FastPerception",
     "Metrics",
+    "Perception",
     "proxemic_cost",
     "run_episode",
 ]
 
+#: The conditions of a set (fast); ``PIPELINE`` runs the whole perception pipeline.
 CONDITIONS = ("none", "proxemic", "ours-truth", "ours-perception")
+PIPELINE = "ours-pipeline"
 DT = 0.1  # simulation and camera period [s]
 PLAN_EVERY = 2  # re-plan at 5 Hz
 ROBOT_RADIUS = 0.3  # TIAGo's base, as the cost model's labels assume (costmap.scenes) [m]
@@ -57,7 +66,9 @@ LOOKAHEAD = 0.5  # pure pursuit [m]
 # and the robot first turns once on the spot to see who is around (the camera sees 63°)
 HEAD_PAN, HEAD_PERIOD = 1.2, 4.0
 LOOK_AROUND = math.tau / W_MAX  # seconds of the first turn [s]
-INFLATION = 0.3  # people as physical obstacles in the planner [m]
+# people as physical obstacles in the planner: a path keeps the robot's body clear of theirs,
+# with a margin, so that the collision monitor never halts it beside someone it passes
+INFLATION = ROBOT_RADIUS + PERSON_RADIUS + 0.05  # [m]
 STOP_GAP = 0.35  # the collision monitor: free space kept in front of the robot [m]
 GOAL_REACHED = 0.35  # [m]
 NEAR = 0.45  # "within 0.45 m of someone": from the robot's footprint to a person's centre [m]
@@ -108,11 +119,14 @@ def proxemic_cost(people_xy: np.ndarray) -> np.ndarray:
     return cost.reshape(GRID.size, GRID.size)
 
 
-def _obstacles(robot_xy: np.ndarray, world: World, people: np.ndarray) -> np.ndarray:
+def _obstacles(
+    robot_xy: np.ndarray, world: World, people: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
     """Walls (grown by the robot's radius) and people (discs of ``INFLATION``) in the grid."""
-    blocked = (world.wall_distance(_CELLS + robot_xy) < ROBOT_RADIUS + 0.05).reshape(
+    walls = (world.wall_distance(_CELLS + robot_xy) < ROBOT_RADIUS + 0.05).reshape(
         GRID.size, GRID.size
     )
+    blocked = np.zeros_like(walls)
     near = people[np.linalg.norm(people - robot_xy, axis=1) < 10.0] - robot_xy
     if len(near):
         rows, cols = GRID.world_to_cell(near)
@@ -125,22 +139,21 @@ def _obstacles(robot_xy: np.ndarray, world: World, people: np.ndarray) -> np.nda
         d2 = ((centres.reshape(*r.shape, 2) - near[:, None]) ** 2).sum(axis=-1)
         hit = ok & (d2 < INFLATION**2)
         blocked[r[hit], c[hit]] = True
-    return blocked
+    return walls, blocked
 
 
 def _plan_path(
-    cost: np.ndarray, obstacles: np.ndarray, goal_local: np.ndarray
+    cost: np.ndarray, walls: np.ndarray, people: np.ndarray, goal_local: np.ndarray
 ) -> np.ndarray | None:
-    """Path (k, 2) in the grid frame to the goal (clipped into the grid), or to the nearest
-    reachable cell; None when the robot's own cell is blocked even with its footprint freed."""
+    """Path (k, 2) in the grid frame to the goal (clipped into the grid), or as far along the
+    way as the people in it allow; None when the robot's own cell is blocked."""
     half = GRID.extent / 2 - GRID.resolution
     g = np.clip(goal_local, -half, half)
     start = GRID.world_to_cell(np.zeros((1, 2)))
     goal = GRID.world_to_cell(g[None])
-    obstacles = obstacles.copy()
     # the robot's footprint is free (as Nav2 clears it): it cannot stand in an obstacle
-    foot = (_CELLS**2).sum(axis=1).reshape(obstacles.shape) < ROBOT_RADIUS**2
-    obstacles[foot] = False
+    foot = (_CELLS**2).sum(axis=1).reshape(walls.shape) < ROBOT_RADIUS**2
+    obstacles = (walls | people) & ~foot
     social = np.where(foot, 0.0, cost)
     cells = plan(
         social,
@@ -148,6 +161,7 @@ def _plan_path(
         (int(goal[0][0]), int(goal[1][0])),
         obstacles=obstacles,
         nearest=True,
+        transient=people & ~foot,
     )
     return None if cells is None else GRID.cell_to_world(cells[:, 0], cells[:, 1])
 
@@ -179,7 +193,7 @@ class _Robot:
         ahead = d @ np.array([c, s])
         side = d @ np.array([-s, c])
         zone = (ahead > 0) & (ahead < ROBOT_RADIUS + PERSON_RADIUS + STOP_GAP)
-        return bool(np.any(zone & (np.abs(side) < ROBOT_RADIUS + PERSON_RADIUS)))
+        return bool(np.any(zone & (np.abs(side) < ROBOT_RADIUS + PERSON_RADIUS - 0.05)))
 
     def control(self, people: np.ndarray, goal: np.ndarray, dt: float) -> None:
         v_want, w_want = 0.0, 0.0
@@ -210,6 +224,40 @@ class _Robot:
         self.xy = self.xy + dt * self.velocity
 
 
+class Perception(Protocol):
+    """The robot's own view of the people: tracks after each camera frame."""
+
+    def sense(
+        self, k: int, stamp_ns: int, world: World, pose: tuple[float, float, float], pan: float
+    ) -> list[Track]:
+        """Frame ``k`` at ``stamp_ns``: the robot at ``pose``, its head turned ``pan`` [rad]."""
+        ...
+
+
+class FastPerception:
+    """The camera model's detections and the laser's scans through the tracker."""
+
+    def __init__(
+        self, seed: int, camera: CameraModel = CameraModel(), laser: LaserModel = LaserModel()
+    ) -> None:
+        from tracking.tracker import Tracker
+
+        # the sensors' noise is drawn apart from the world's own randomness: the same seed
+        # gives the same world whatever the condition senses
+        self.rng = np.random.default_rng([seed, 7919])
+        self.camera, self.laser = camera, laser
+        self.tracker = Tracker()
+
+    def sense(
+        self, k: int, stamp_ns: int, world: World, pose: tuple[float, float, float], pan: float
+    ) -> list[Track]:
+        people = world.positions()
+        head = (pose[0], pose[1], pose[2] + pan)
+        obs = self.camera.observe(people, head, stamp_ns, self.rng)
+        scan, tf = self.laser.scan(people, world.walls, pose, stamp_ns, self.rng)
+        return self.tracker.update(stamp_ns, obs, scan, tf)
+
+
 def _in_group(xy: np.ndarray, members: np.ndarray) -> bool:
     if len(members) >= 3:
         return bool(inside_convex(xy[None], convex_region(members))[0])
@@ -227,34 +275,37 @@ def run_episode(
     *,
     record: bool = False,
     on_step: Callable[[dict[str, Any]], None] | None = None,
-    camera: CameraModel = CameraModel(),
-    laser: LaserModel = LaserModel(),
+    perception: Perception | None = None,
 ) -> Episode:
-    """Run ``scenario`` with ``seed`` under ``condition`` (one of ``CONDITIONS``).
+    """Run ``scenario`` with ``seed`` under ``condition`` (``CONDITIONS`` or ``PIPELINE``).
 
     Args:
         model: the social cost model (``costmap.model.load_model()``) for the ``ours-*``
             conditions.
         record: keep each step's robot pose, people, path and cost map (for pictures).
         on_step: called with each recorded step.
+        perception: the robot's perception for ``ours-perception`` (default:
+            ``FastPerception(seed)``) and ``ours-pipeline`` (required).
 
     Raises:
-        ValueError: an unknown condition, or an ``ours-*`` condition without a model.
+        ValueError: an unknown condition, an ``ours-*`` condition without a model, or
+            ``ours-pipeline`` without its perception.
     """
-    if condition not in CONDITIONS:
-        msg = f"unknown condition {condition!r}; choose from {', '.join(CONDITIONS)}"
+    if condition not in (*CONDITIONS, PIPELINE):
+        msg = f"unknown condition {condition!r}; choose from {', '.join((*CONDITIONS, PIPELINE))}"
         raise ValueError(msg)
     if condition.startswith("ours") and model is None:
         msg = f"condition {condition!r} needs the social cost model"
         raise ValueError(msg)
-    from tracking.tracker import Tracker
-
+    if condition == PIPELINE and perception is None:
+        msg = f"condition {PIPELINE!r} needs its perception (socialnav.simulate)"
+        raise ValueError(msg)
+    if condition == "ours-perception" and perception is None:
+        perception = FastPerception(seed)
+    own = condition in ("ours-perception", PIPELINE)
     world = make_world(scenario, seed)
-    # the sensors' noise is drawn apart from the world's own randomness: the same seed gives
-    # the same world whatever the condition senses
-    sense_rng = np.random.default_rng([seed, 7919])
     robot = _Robot(world.robot_start)
-    tracker = Tracker()
+    tracks: list[Track] = []
     m = Metrics(scenario, seed, condition)
     ep = Episode(m, world=world if record else None)
     joined_at: float | None = None
@@ -267,12 +318,10 @@ def run_episode(
         stamp = 1_000_000_000 * (k + 1) // 10
         people = world.positions()
         ids = [p.id for p in world.people]
-        if condition == "ours-perception":
-            x, y, yaw = robot.pose
-            head = (x, y, yaw + HEAD_PAN * math.sin(math.tau * t / HEAD_PERIOD))
-            obs = camera.observe(people, head, stamp, sense_rng)
-            scan, tf = laser.scan(people, world.walls, robot.pose, stamp, sense_rng)
-            tracks = tracker.update(stamp, obs, scan, tf)
+        if own:
+            assert perception is not None
+            pan = HEAD_PAN * math.sin(math.tau * t / HEAD_PERIOD)
+            tracks = perception.sense(k, stamp, world, robot.pose, pan)
         if k % PLAN_EVERY == 0:
             local_goal = world.goal - robot.xy
             in_grid = bool(np.all(np.abs(local_goal) < GRID.extent / 2))
@@ -289,7 +338,7 @@ def run_episode(
                     ).reshape(-1, 2)
                 grid = rasterize(seen - robot.xy, local_goal if in_grid else None)
                 cost = model.predict_grids(grid[None])[0]
-            path = _plan_path(cost, _obstacles(robot.xy, world, people), local_goal)
+            path = _plan_path(cost, *_obstacles(robot.xy, world, people), local_goal)
             robot.path = None if path is None else path + robot.xy
         # the norms, before the robot moves on
         dist = np.linalg.norm(people - robot.xy, axis=1) if len(people) else np.zeros(0)
@@ -327,7 +376,7 @@ def run_episode(
                 "people": [[p.id, p.role, *p.xy.tolist()] for p in world.people],
                 "path": None if robot.path is None else robot.path.tolist(),
             }
-            if condition == "ours-perception":
+            if own:
                 step["tracks"] = [[tr.id, tr.state, *tr.xy.tolist()] for tr in tracks]
             if k % PLAN_EVERY == 0:
                 step["cost"] = cost

@@ -45,6 +45,8 @@ SCENARIOS = ("queue-front", "queue-side", "queue-back", "groups", "corridor", "m
 # social force (Helbing et al. 2000, per unit mass): A [m/s²], B [m], relaxation time τ [s],
 # anisotropy λ (how much a person behind counts)
 SF_A, SF_B, SF_TAU, SF_LAMBDA = 2.1, 0.3, 0.5, 0.35
+# people give a robot a wider berth than each other: its repulsion reaches farther
+ROBOT_A, ROBOT_B, ROBOT_RADIUS = 4.0, 0.5, 0.3
 WALL_A, WALL_B = 5.0, 0.1
 QUEUE_SPEED = 0.6  # people moving up in the queue [m/s]
 ARRIVE = 0.25  # a walker is where it was going within this distance [m]
@@ -218,8 +220,14 @@ class World:
                     far.leaving = True
                     far.target = self.exits[int(self.rng.integers(len(self.exits)))]
                 del self.leave_at[g]
+        # a passer-by enters when it is due and nobody (the robot included) stands where it
+        # enters; until then it waits there, unseen
         while self.passers and self.passers[0][0] <= self.t:
-            _, a, b, speed = self.passers.pop(0)
+            _, a, b, speed = self.passers[0]
+            near = [robot_xy, *(p.xy for p in self.people)]
+            if min(float(np.linalg.norm(a - q)) for q in near) < 1.5:
+                break
+            self.passers.pop(0)
             self.add("passer-by", a.copy(), target=b.copy(), speed=speed)
         self._move(dt, robot_xy, robot_v)
         gone = [
@@ -287,12 +295,11 @@ class World:
                 continue
             e = to / dist if dist > 1e-9 else np.zeros(2)
             force = (p.speed * e - p.v) / SF_TAU
-            others = (
-                np.vstack([np.delete(xy, i, axis=0), robot_xy[None]]) if n > 1 else robot_xy[None]
+            if n > 1:
+                force += _repulsion(p.xy, e, np.delete(xy, i, axis=0), 2 * PERSON_RADIUS)
+            force += _repulsion(
+                p.xy, e, robot_xy[None], PERSON_RADIUS + ROBOT_RADIUS, ROBOT_A, ROBOT_B
             )
-            radii = np.full(len(others), 2 * PERSON_RADIUS)
-            radii[-1] = PERSON_RADIUS + 0.3
-            force += _repulsion(p.xy, e, others, radii)
             force += _wall_force(p.xy, self.walls)
             v = p.v + dt * force
             top = 1.3 * p.speed
@@ -302,14 +309,21 @@ class World:
             p.xy = p.xy + dt * p.v
 
 
-def _repulsion(xy: np.ndarray, e: np.ndarray, others: np.ndarray, radii: np.ndarray) -> np.ndarray:
+def _repulsion(
+    xy: np.ndarray,
+    e: np.ndarray,
+    others: np.ndarray,
+    radii: float,
+    a: float = SF_A,
+    b: float = SF_B,
+) -> np.ndarray:
     """Helbing's circular repulsion from ``others`` (n, 2) with summed radii ``radii``."""
     d = xy - others
     dist = np.maximum(np.linalg.norm(d, axis=1), 1e-6)
     n = d / dist[:, None]
     cos = -(n @ e)  # 1 when the other is straight ahead
     w = SF_LAMBDA + (1 - SF_LAMBDA) * (1 + cos) / 2
-    mag = SF_A * np.exp((radii - dist) / SF_B) * w
+    mag = a * np.exp((radii - dist) / b) * w
     return (mag[:, None] * n).sum(axis=0)
 
 
@@ -342,7 +356,7 @@ def make_world(name: str, seed: int) -> World:
     """The scenario ``name`` (one of ``SCENARIOS``) laid out by ``seed``.
 
     - ``queue-front|side|back``: a hall 16 m × 12 m, the service point at a counter on its east
-      wall, a queue of 2–7 people (spacing 0.5–3 m) straight into the hall or along the south
+      wall, a queue of 3–7 people (spacing 0.5–3 m) straight into the hall or along the south
       wall; the robot starts beside the counter (front), beside the queue's middle (side) or
       behind its tail (back), 3–6 m away.
     - ``groups``: a hall 20 m × 12 m, 2–4 groups of 2–6 between the robot and its goal.
@@ -384,7 +398,7 @@ def _queue_world(name: str, seed: int, rng: np.random.Generator) -> World:
     x0, x1, y0, y1 = -2.0, 14.0, -6.0, 6.0
     along_wall = bool(rng.random() < 0.4)
     spacing = float(rng.uniform(0.5, 3.0))
-    n0 = int(rng.integers(2, max(2, min(7, int(9.0 / spacing))) + 1))
+    n0 = int(rng.integers(3, max(3, min(7, int(10.0 / spacing))) + 1))
     if along_wall:  # service point near the south-east corner, the line along the south wall
         goal = np.array([x1 - 0.7, y0 + 0.8])
     else:
@@ -412,9 +426,9 @@ def _queue_world(name: str, seed: int, rng: np.random.Generator) -> World:
     exits = [[x0 + 0.5, y1 - 0.5], [x0 + 0.5, y0 + 0.5]]
     duration = 30.0 + 12.0 * (n0 + 2)
     w = _world(name, seed, rng, _box(x0, x1, y0, y1), goal, (*start, yaw), duration, exits)
-    q = QueueSpec(
-        line, spacing, float(rng.uniform(4.0, 8.0)), float(rng.uniform(10.0, 20.0)), entrance
-    )
+    service = float(rng.uniform(4.0, 8.0))
+    # newcomers about as often as the head is served: the queue keeps its length, give or take
+    q = QueueSpec(line, spacing, service, service * float(rng.uniform(0.8, 1.25)), entrance)
     w.queue = q
     for k in range(n0):
         xy = q.at((k + 1) * spacing)[0]

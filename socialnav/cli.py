@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
 import shlex
 import sys
 import time
@@ -16,7 +17,7 @@ from calib.errors import CalibError
 from costmap.errors import CostmapError
 from perception.backends import PRECISIONS
 from perception.errors import PerceptionError
-from socialnav.config import FULL_EVERY
+from socialnav.config import FULL_EVERY, Config
 from socialnav.errors import SocialnavError
 from socialnav.live.protocol import LIFECYCLE
 from tracking.errors import TrackingError
@@ -298,12 +299,12 @@ def _cmd_live(args: argparse.Namespace) -> int:
 
 
 def _cmd_sim(args: argparse.Namespace) -> int:
-    from sim.batch import run_set, summarise, table, write_set
-    from sim.episode import CONDITIONS
+    from sim.batch import episode_plan, run_set, summarise, table, write_set
+    from sim.episode import CONDITIONS, PIPELINE
     from sim.world import SCENARIOS
 
     scenarios = _choices(args.scenarios, SCENARIOS, "--scenarios")
-    conditions = _choices(args.conditions, CONDITIONS, "--conditions")
+    conditions = _choices(args.conditions, (*CONDITIONS, PIPELINE), "--conditions", CONDITIONS)
     out = Path(args.out)
     if args.gif:
         from costmap.model import load_model
@@ -315,7 +316,22 @@ def _cmd_sim(args: argparse.Namespace) -> int:
         if not seed.isdigit():
             raise UserError(f"--gif takes SCENARIO:SEED, e.g. queue-side:3; got {args.gif!r}")
         model = load_model(args.model, threads=1)
-        eps = [run_episode(scenario, int(seed), c, model, record=True) for c in conditions]
+        eps = []
+        for c in conditions:
+            if c == PIPELINE:
+                from sampleworld.sprites import person_sprites
+                from socialnav.runtime import load_runtime
+                from socialnav.simulate import run_pipeline_episode
+
+                rt = load_runtime(Config(model=args.model), cpus=1)
+                rec = out / "recordings" / f"{scenario}-{seed}"
+                ep, _ = run_pipeline_episode(
+                    scenario, int(seed), rt, person_sprites(), rec, record=True
+                )
+                print(f"{c}: the recording: {rec} (socialnav replay {rec} --rerun FILE.rrd)")
+                eps.append(ep)
+            else:
+                eps.append(run_episode(scenario, int(seed), c, model, record=True))
         for ep in eps:
             m = ep.metrics
             print(
@@ -326,15 +342,27 @@ def _cmd_sim(args: argparse.Namespace) -> int:
         print(f"wrote {path}")
         return 0
     t0 = time.perf_counter()
-    rows = run_set(
-        args.episodes,
-        scenarios=scenarios,
-        conditions=conditions,
-        seed=args.seed,
-        jobs=args.jobs,
-        weights=args.model,
-        progress=not args.quiet,
+    fast = [c for c in conditions if c != PIPELINE]
+    rows = (
+        run_set(
+            args.episodes,
+            scenarios=scenarios,
+            conditions=fast,
+            seed=args.seed,
+            jobs=args.jobs,
+            weights=args.model,
+            progress=not args.quiet,
+        )
+        if fast
+        else []
     )
+    if PIPELINE in conditions:
+        from socialnav.simulate import run_pipeline_set
+
+        plan = episode_plan(args.episodes, scenarios, args.seed)
+        rows += run_pipeline_set(
+            plan, out, jobs=args.jobs or len(os.sched_getaffinity(0)), progress=not args.quiet
+        )
     seconds = time.perf_counter() - t0
     meta = {
         "command": "socialnav sim " + " ".join(sys.argv[2:]),
@@ -351,8 +379,11 @@ def _cmd_sim(args: argparse.Namespace) -> int:
     return 0
 
 
-def _choices(value: str, allowed: Sequence[str], option: str) -> list[str]:
-    names = [v for v in value.split(",") if v] if value != "all" else list(allowed)
+def _choices(
+    value: str, allowed: Sequence[str], option: str, everything: Sequence[str] | None = None
+) -> list[str]:
+    """Comma-separated names of ``allowed``; ``all``: ``everything`` (default: ``allowed``)."""
+    names = [v for v in value.split(",") if v] if value != "all" else list(everything or allowed)
     bad = [v for v in names if v not in allowed]
     if bad or not names:
         unknown = ", ".join(bad) or "nothing given"
@@ -593,7 +624,9 @@ def _parser() -> argparse.ArgumentParser:
     s.add_argument(
         "--conditions",
         default="all",
-        help="none, proxemic, ours-truth, ours-perception, comma-separated, or all (default)",
+        help="none, proxemic, ours-truth, ours-perception, comma-separated, or all (default: "
+        "those four); ours-pipeline: rendered RGB-D through the whole pipeline, each episode "
+        "recorded in OUT/recordings/",
     )
     s.add_argument("--seed", type=int, default=0, help="seed of the first episode (default 0)")
     s.add_argument("--jobs", type=int, help="worker processes (default: one per CPU)")

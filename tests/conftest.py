@@ -24,6 +24,7 @@ HEAVY_MODULES = frozenset(
         "test_quantize",
         "test_real_hsr",
         "test_shipped_model",
+        "test_episode",
     }
 )
 

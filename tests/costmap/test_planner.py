@@ -110,3 +110,24 @@ def test_nearest_reachable_cell_when_the_goal_is_walled_off():
     boxed[0, 1] = boxed[1, 0] = boxed[1, 1] = True
     alone = plan(np.zeros((3, 3)), (0, 0), (2, 2), obstacles=boxed, nearest=True)
     assert alone.tolist() == [[0, 0]]
+
+
+def test_transient_obstacles_make_the_robot_wait_along_its_way():
+    # a U open to the left: walls on rows 1 and 3 from column 2 on, closed at column 6; the goal
+    # (2, 5) inside, a person at (2, 3) in the corridor. The Euclidean fallback stops beside
+    # the goal outside the U (row 0 or 4, col 5: two cells away, the cell behind the person
+    # three); with the person transient the robot waits in the corridor behind them: (2, 2),
+    # where its way goes on.
+    walls = np.zeros((5, 8), dtype=bool)
+    walls[1, 2:7] = walls[3, 2:7] = True
+    walls[2, 6] = True
+    cost = np.zeros((8, 8))
+    obstacles = np.zeros((8, 8), dtype=bool)
+    obstacles[:5] = walls
+    person = np.zeros((8, 8), dtype=bool)
+    person[2, 3] = True
+    blocked = obstacles | person
+    beside = plan(cost, (2, 0), (2, 5), obstacles=blocked, nearest=True)
+    assert beside[-1].tolist() in ([0, 5], [4, 5])
+    behind = plan(cost, (2, 0), (2, 5), obstacles=blocked, nearest=True, transient=person)
+    assert behind.tolist() == [[2, 0], [2, 1], [2, 2]]

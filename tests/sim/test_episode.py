@@ -1,0 +1,170 @@
+"""Closed-loop episodes: the robot keeps the queue with our map and cuts in without one; the
+metrics are reproducible from the seed; the set's table and files; the command's errors."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from dataclasses import asdict
+
+import pytest
+
+from sim.batch import episode_plan, run_set, summarise, table, write_set
+from sim.episode import run_episode
+
+
+@pytest.fixture(scope="module")
+def model():
+    from costmap.model import load_model
+
+    return load_model(threads=1)
+
+
+def test_from_the_front_no_map_cuts_in_and_our_map_joins_at_the_end(model):
+    none = run_episode("queue-front", 0, "none").metrics
+    ours = run_episode("queue-front", 0, "ours-truth", model).metrics
+    assert none.success and none.cut_in
+    assert ours.success and not ours.cut_in
+    assert ours.collisions == 0
+    # joining at the end means waiting for those before it to be served
+    assert ours.people_served > none.people_served
+    assert ours.time_to_goal > none.time_to_goal
+
+
+def test_own_perception_keeps_the_queue_and_repeats_exactly(model):
+    a = run_episode("queue-side", 0, "ours-perception", model).metrics
+    b = run_episode("queue-side", 0, "ours-perception", model).metrics
+    assert asdict(a) == asdict(b)
+    assert a.success and not a.cut_in and a.collisions == 0
+    assert a.closest > 0.3  # never nearer than 0.3 m from its footprint to anyone's centre
+
+
+def test_recorded_episode_has_its_steps_and_maps(model):
+    ep = run_episode("queue-back", 1, "ours-perception", model, record=True)
+    steps = ep.steps
+    assert len(steps) == round(ep.metrics.duration / 0.1)
+    assert all("tracks" in s for s in steps)
+    assert sum("cost" in s for s in steps) == (len(steps) + 1) // 2  # a map every 0.2 s
+    assert steps[-1]["robot"][:2] == pytest.approx(ep.world.goal, abs=0.35)
+
+
+def test_bad_condition_and_missing_model():
+    with pytest.raises(ValueError, match="unknown condition 'ours'; choose from none"):
+        run_episode("queue-front", 0, "ours")
+    with pytest.raises(ValueError, match="needs the social cost model"):
+        run_episode("queue-front", 0, "ours-truth")
+
+
+def test_set_order_seeds_and_summary(tmp_path):
+    assert episode_plan(3, ("groups", "corridor"), seed=10) == [
+        ("groups", 10),
+        ("corridor", 11),
+        ("groups", 12),
+    ]
+    rows = run_set(2, scenarios=("queue-front",), conditions=("none",), jobs=1, progress=False)
+    assert [(r["scenario"], r["seed"], r["condition"]) for r in rows] == [
+        ("queue-front", 0, "none"),
+        ("queue-front", 1, "none"),
+    ]
+    assert rows[0] == asdict(run_episode("queue-front", 0, "none").metrics)
+    write_set(rows, tmp_path, {"seed": 0})
+    lines = (tmp_path / "episodes.jsonl").read_text().splitlines()
+    assert [json.loads(x) for x in lines] == rows
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["by condition"]["none"]["episodes"] == 2
+    assert not list(tmp_path.glob(".*partial"))
+
+
+def test_summary_of_hand_made_rows():
+    def row(ok, cut, grp, col, close, near, t):
+        return {
+            "condition": "x",
+            "scenario": "s",
+            "success": ok,
+            "cut_in": cut,
+            "group_intrusion": grp,
+            "collisions": col,
+            "closest": close,
+            "near_time": near,
+            "time_to_goal": t,
+        }
+
+    rows = [
+        row(True, False, False, 0, 0.5, 0.0, 10.0),
+        row(True, True, False, 0, 0.7, 1.0, 20.0),
+        row(False, False, True, 2, 0.1, 3.0, None),
+        row(True, False, False, 0, 0.9, 0.0, 40.0),
+    ]
+    s = summarise(rows)["x"]
+    assert s["success %"] == 75.0
+    assert s["cut-in %"] == 25.0
+    assert s["group intrusion %"] == 25.0
+    assert s["cut-in or intrusion %"] == 50.0
+    assert (s["collisions"], s["episodes with a collision"]) == (2, 1)
+    assert s["closest approach min / median [m]"] == [0.1, 0.6]
+    assert s["within 0.45 m, mean [s]"] == 1.0
+    assert s["time to goal, median [s]"] == 20.0
+    assert table({"x": s}).splitlines()[2].startswith("| x | 4 | 75.0 | 25.0 |")
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["--conditions", "none,ours"], "--conditions: unknown ours; choose from all, none,"),
+        (["--scenarios", "lobby"], "--scenarios: unknown lobby; choose from all, queue-front"),
+        (["--gif", "queue-front"], "--gif takes SCENARIO:SEED"),
+        (["--episodes", "0"], "--episodes must be positive"),
+    ],
+)
+def test_command_refuses_bad_input_in_one_line(args, message, tmp_path):
+    r = subprocess.run(
+        [sys.executable, "-m", "socialnav", "sim", "--out", str(tmp_path), *args],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert r.returncode == 2
+    assert message in r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1
+    assert not any(tmp_path.iterdir())
+
+
+def test_gif_of_one_episode_under_two_conditions(tmp_path):
+    from PIL import Image
+
+    r = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "socialnav",
+            "sim",
+            "--gif",
+            "queue-front:0",
+            "--conditions",
+            "none,ours-truth",
+            "--out",
+            str(tmp_path),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert r.returncode == 0, r.stderr
+    assert "none: success True, cut-in True" in r.stdout
+    assert "ours-truth: success True, cut-in False" in r.stdout
+    gif = Image.open(tmp_path / "queue-front-0.gif")
+    longest = max(
+        run_episode("queue-front", 0, c, _model_or_none(c)).metrics.duration
+        for c in ("none", "ours-truth")
+    )
+    assert gif.n_frames == -(-round(longest / 0.1) // 2)  # a frame every other step
+    assert gif.size[0] > 2 * gif.size[1]  # two panels side by side
+
+
+def _model_or_none(condition):
+    if condition == "none":
+        return None
+    from costmap.model import load_model
+
+    return load_model(threads=1)

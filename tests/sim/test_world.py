@@ -1,0 +1,154 @@
+"""The simulated world: layouts from seeds, the queue's service, the sensor models, the metrics."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from calib.records import Scan
+from sim.episode import ROBOT_RADIUS, _in_group, _Robot, proxemic_cost
+from sim.sensing import CameraModel, LaserModel
+from sim.world import SCENARIOS, QueueSpec, make_world
+
+
+@pytest.mark.parametrize("name", SCENARIOS)
+def test_the_same_seed_lays_out_the_same_world(name):
+    a, b, c = make_world(name, 3), make_world(name, 3), make_world(name, 4)
+    assert np.array_equal(a.positions(), b.positions())
+    assert a.robot_start == b.robot_start
+    assert np.array_equal(a.goal, b.goal)
+    for _ in range(50):
+        a.step(0.1, np.array(a.robot_start[:2]), np.zeros(2))
+        b.step(0.1, np.array(b.robot_start[:2]), np.zeros(2))
+    assert np.array_equal(a.positions(), b.positions())
+    assert not (np.array_equal(a.goal, c.goal) and a.robot_start == c.robot_start)
+
+
+def test_unknown_scenario_is_refused():
+    with pytest.raises(ValueError, match="unknown scenario 'lobby'; choose from queue-front"):
+        make_world("lobby", 0)
+
+
+def test_queue_places_are_one_spacing_apart_from_the_service_point():
+    w = make_world("queue-back", 5)
+    q = w.queue
+    arcs = sorted(float(q.arc(p.xy)[1][0]) for p in w.people if p.role == "queue")
+    assert arcs == pytest.approx([(k + 1) * q.spacing for k in range(len(arcs))], abs=1e-9)
+    # the line's arc length and its points agree
+    spec = QueueSpec(np.array([[0.0, 0.0], [3.0, 0.0], [3.0, 4.0]]), 1.0, 5.0, 10.0, np.zeros(2))
+    assert spec.at([1.0, 5.0]).tolist() == [[1.0, 0.0], [3.0, 2.0]]
+    d, s = spec.arc(np.array([[3.5, 2.0]]))
+    assert d[0] == pytest.approx(0.5)
+    assert s[0] == pytest.approx(5.0)
+
+
+def test_the_head_is_served_and_the_rest_move_up():
+    w = make_world("queue-back", 5)
+    q = w.queue
+    w.next_arrival = math.inf  # nobody new: count the moves
+    first = len([p for p in w.people if p.role == "queue"])
+    far = np.array([-1.0, -5.0])  # the robot out of the way
+    t_end = w.next_call + q.service + 8.0
+    while w.t < t_end:
+        w.step(0.1, far, np.zeros(2))
+    left = [p for p in w.people if p.role == "queue"]
+    assert w.served == 2  # called at next_call and one service later, both gone
+    assert len(left) == first - 2
+    arcs = sorted(float(q.arc(p.xy)[1][0]) for p in left)
+    assert arcs == pytest.approx([(k + 1) * q.spacing for k in range(len(left))], abs=0.02)
+
+
+def test_people_behind_the_robot_in_line_keep_a_spacing_behind_it():
+    w = make_world("queue-back", 5)
+    q = w.queue
+    w.next_call = w.next_arrival = math.inf
+    waiting = sorted(w.people, key=lambda p: float(q.arc(p.xy)[1][0]))
+    # the robot stands in line just behind the second person: the ones behind keep behind it
+    s_robot = 2 * q.spacing + 0.4 * q.spacing
+    robot = q.at(s_robot)[0]
+    for _ in range(100):
+        w.step(0.1, robot, np.zeros(2))
+    assert w.line(robot)[2] is None
+    for k, p in enumerate(waiting[2:]):
+        assert float(q.arc(p.xy)[1][0]) == pytest.approx(s_robot + (k + 1) * q.spacing, abs=0.02)
+
+
+def test_camera_sees_the_field_of_view_and_not_behind_a_nearer_person():
+    cam = CameraModel()
+    pose = (0.0, 0.0, 0.0)
+    people = np.array(
+        [
+            [3.0, 0.0],  # straight ahead
+            [6.0, 0.05],  # behind the first: hidden
+            [3.0, 3.0],  # 45° to the left: outside the 31.5° half field of view
+            [-2.0, 0.0],  # behind the camera
+            [3.0, -1.2],  # 21.8° to the right: seen
+            [0.3, 0.0],  # nearer than 0.5 m: too near to be seen whole
+        ]
+    )
+    assert cam.visible(people, pose).tolist() == [True, False, False, False, True, False]
+    turned = (0.0, 0.0, math.pi / 4)
+    assert cam.visible(people, turned)[2]
+
+
+def test_camera_noise_and_misses_are_reproducible_and_sized():
+    cam = CameraModel()
+    people = np.array([[2.0, 0.0]])
+    a = cam.observe(people, (0.0, 0.0, 0.0), 1, np.random.default_rng(1))
+    b = cam.observe(people, (0.0, 0.0, 0.0), 1, np.random.default_rng(1))
+    assert np.array_equal(a[0].xy, b[0].xy)
+    rng = np.random.default_rng(0)
+    errors = [
+        np.linalg.norm(o.xy - people[0])
+        for _ in range(2000)
+        for o in cam.observe(people, (0.0, 0.0, 0.0), 1, rng)
+    ]
+    sigma = cam.sigma[0] + 2.0 * cam.sigma[1]  # 0.022 m at 2 m
+    assert 1900 <= len(errors) <= 2000  # a 2 % miss rate within reach
+    # Rayleigh: the median radial error is σ·√(2 ln 2)
+    assert np.median(errors) == pytest.approx(sigma * math.sqrt(2 * math.log(2)), rel=0.08)
+
+
+def test_laser_ranges_to_a_wall_and_a_leg():
+    walls = np.array([[[5.0, -10.0], [5.0, 10.0]]])
+    scan, tf = LaserModel(sigma=0.0).scan(
+        np.array([[3.0, 0.0]]), walls, (0.0, 0.0, 0.0), 7, np.random.default_rng(0)
+    )
+    assert isinstance(scan, Scan)
+    mid = len(scan.ranges) // 2  # the ray straight ahead, from the laser 0.202 m in front
+    assert scan.ranges[mid] == pytest.approx(3.0 - 0.15 - 0.202, abs=1e-5)
+    up = int(round((math.radians(60.0) - scan.angle_min) / scan.angle_increment))
+    assert scan.ranges[up] == pytest.approx((5.0 - 0.202) / math.cos(math.radians(60.0)), abs=1e-3)
+    assert tf.translation[:2].tolist() == pytest.approx([0.202, 0.0])
+
+
+def test_group_hull_and_pair_segment():
+    trio = np.array([[0.0, 0.0], [2.0, 0.0], [1.0, 2.0]])
+    assert _in_group(np.array([1.0, 0.5]), trio)
+    assert not _in_group(np.array([1.0, -0.1]), trio)
+    pair = np.array([[0.0, 0.0], [2.0, 0.0]])
+    assert _in_group(np.array([1.0, 0.2]), pair)
+    assert not _in_group(np.array([1.0, 0.4]), pair)  # beside the pair, not between
+    assert not _in_group(np.array([2.2, 0.0]), pair)  # beyond one of them
+
+
+def test_proxemic_layer_is_move_bases_gaussian():
+    cost = proxemic_cost(np.array([[0.1, 0.1]]))  # a cell centre
+    assert cost.max() == pytest.approx(77 / 254)
+    # 0.4 m to the side (two cells): 77/254 · exp(-0.16 / 0.5)
+    from costmap.grid import GRID
+
+    r, c = GRID.world_to_cell(np.array([[0.5, 0.1]]))
+    assert cost[r[0], c[0]] == pytest.approx(77 / 254 * math.exp(-0.16 / 0.5))
+    assert cost.min() == 0.0  # cut off far away
+
+
+def test_collision_monitor_stops_for_someone_in_front_only():
+    robot = _Robot((0.0, 0.0, 0.0))
+    gap = ROBOT_RADIUS + 0.2 + 0.35
+    assert robot.blocked_ahead(np.array([[gap - 0.05, 0.0]]))
+    assert not robot.blocked_ahead(np.array([[gap + 0.05, 0.0]]))
+    assert not robot.blocked_ahead(np.array([[0.5, 0.6]]))  # beside, passing
+    assert not robot.blocked_ahead(np.array([[-0.5, 0.0]]))  # behind
