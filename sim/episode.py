@@ -62,10 +62,12 @@ PLAN_EVERY = 2  # re-plan at 5 Hz
 ROBOT_RADIUS = 0.3  # TIAGo's base, as the cost model's labels assume (costmap.scenes) [m]
 V_MAX, W_MAX, ACCEL = 0.6, 1.2, 1.0  # [m/s], [rad/s], [m/s²]
 LOOKAHEAD = 0.5  # pure pursuit [m]
-# the head pans ±HEAD_PAN (TIAGo's head_1_joint reaches ±1.24 rad) every HEAD_PERIOD seconds,
-# and the robot first turns once on the spot to see who is around (the camera sees 63°)
-HEAD_PAN, HEAD_PERIOD = 1.2, 4.0
-LOOK_AROUND = math.tau / W_MAX  # seconds of the first turn [s]
+# the robot first turns once on the spot, slowly, its head straight, to see who is around (the
+# camera sees 63°: a person stays in view for 1.8 s, long enough for a confirmed track); then its
+# head pans ±HEAD_PAN (TIAGo's head_1_joint reaches ±1.24 rad) every HEAD_PERIOD seconds
+LOOK_SPEED = 0.6  # [rad/s]
+LOOK_AROUND = math.tau / LOOK_SPEED  # seconds of the first turn [s]
+HEAD_PAN, HEAD_PERIOD = 0.8, 8.0
 # people as physical obstacles in the planner: a path keeps the robot's body clear of theirs,
 # with a margin, so that the collision monitor never halts it beside someone it passes
 INFLATION = ROBOT_RADIUS + PERSON_RADIUS + 0.05  # [m]
@@ -320,7 +322,7 @@ def run_episode(
         ids = [p.id for p in world.people]
         if own:
             assert perception is not None
-            pan = HEAD_PAN * math.sin(math.tau * t / HEAD_PERIOD)
+            pan = 0.0 if t < LOOK_AROUND else HEAD_PAN * math.sin(math.tau * t / HEAD_PERIOD)
             tracks = perception.sense(k, stamp, world, robot.pose, pan)
         if k % PLAN_EVERY == 0:
             local_goal = world.goal - robot.xy
@@ -388,7 +390,7 @@ def run_episode(
             m.time_to_goal = round(t, 2)
             break
         if t < LOOK_AROUND:
-            robot.yaw = math.remainder(robot.yaw + W_MAX * DT, math.tau)
+            robot.yaw = math.remainder(robot.yaw + LOOK_SPEED * DT, math.tau)
         else:
             robot.control(people, world.goal, DT)
         world.step(DT, robot.xy, robot.velocity)

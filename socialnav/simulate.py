@@ -64,6 +64,7 @@ class PipelinePerception:
         self.proc = FrameProcessor(detector, model, cfg, name=f"{world.name}:{seed}", quiet=True)
         self.tf = TfBuffer()
         for parent, child, tr in self.view.static_transforms():
+            tr = Transform.from_quat(tr.translation, tr.quat)
             self.tf.set_transform(parent, child, T0, tr, static=True)
         self.goal = Goal(T0, "odom", np.asarray(world.goal, dtype=np.float64))
         self.results: list[Any] = []
@@ -114,7 +115,11 @@ class PipelinePerception:
         ns = T0 + stamp_ns
         view = self.view
         view.show(world, pose, pan)
-        dynamic = view.dynamic_transforms(ns)
+        # as a message carries them (a quaternion): the replay of the recording reads the same
+        dynamic = [
+            (a, b, Transform.from_quat(tr.translation, tr.quat))
+            for a, b, tr in view.dynamic_transforms(ns)
+        ]
         for parent, child, tr in dynamic:
             self.tf.set_transform(parent, child, ns, tr)
         rgb, z = view.sensor_frame(ns, self.rng)
@@ -123,10 +128,11 @@ class PipelinePerception:
             f, p = self._f, self._profile
             optical = view.frames.optical
             self._put(p.tf, ns, f.tf([(a, b, ns, tr) for a, b, tr in dynamic]))
+            # the scan before the images: a replay pairs it with them (no wait for a first scan)
+            self._put(p.scan, ns, f.scan(scan))
             self._put(p.camera_info, ns, f.camera_info(ns, view.camera))
             self._put(p.rgb, ns, f.image(ns, optical, rgb, "rgb8"))
             self._put(p.depth, ns, f.image(ns, optical, z, "32FC1"))
-            self._put(p.scan, ns, f.scan(scan))
             truth = np.column_stack([world.positions(), [a.height for a in view.people]])
             self._put(GROUND_TRUTH_TOPIC, ns, f.pose_array(ns, "odom", truth.reshape(-1, 3)))
         frame = SensorFrame(RgbdFrame(ns, rgb, z, view.camera), scan, self.goal)

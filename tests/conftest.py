@@ -25,6 +25,7 @@ HEAVY_MODULES = frozenset(
         "test_real_hsr",
         "test_shipped_model",
         "test_episode",
+        "test_simulate",
     }
 )
 
