@@ -119,7 +119,7 @@ def test_laser_ranges_to_a_wall_and_a_leg():
     assert isinstance(scan, Scan)
     mid = len(scan.ranges) // 2  # the ray straight ahead, from the laser 0.202 m in front
     assert scan.ranges[mid] == pytest.approx(3.0 - 0.15 - 0.202, abs=1e-5)
-    up = int(round((math.radians(60.0) - scan.angle_min) / scan.angle_increment))
+    up = round((math.radians(60.0) - scan.angle_min) / scan.angle_increment)
     assert scan.ranges[up] == pytest.approx((5.0 - 0.202) / math.cos(math.radians(60.0)), abs=1e-3)
     assert tf.translation[:2].tolist() == pytest.approx([0.202, 0.0])
 
