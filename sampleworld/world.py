@@ -478,9 +478,7 @@ def _background(
             t1, t2 = (lo - o.astype(np.float32)) * inv, (hi - o.astype(np.float32)) * inv
             tn = np.nanmax(np.minimum(t1, t2), axis=1)
             tf = np.nanmin(np.maximum(t1, t2), axis=1)
-    box = (
-        (tn <= tf) & (tn > 0) & (tn < s) if counter is not None else np.zeros(len(s), dtype=bool)
-    )
+    box = (tn <= tf) & (tn > 0) & (tn < s) if counter is not None else np.zeros(len(s), dtype=bool)
     if counter is not None:
         s[box] = tn[box]
         kind[box] = 4
