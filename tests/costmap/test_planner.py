@@ -131,3 +131,19 @@ def test_transient_obstacles_make_the_robot_wait_along_its_way():
     assert beside[-1].tolist() in ([0, 5], [4, 5])
     behind = plan(cost, (2, 0), (2, 5), obstacles=blocked, nearest=True, transient=person)
     assert behind.tolist() == [[2, 0], [2, 1], [2, 2]]
+
+
+def test_transient_fallback_with_no_way_on_takes_the_nearest_cell():
+    # the goal (2, 4) walled in by non-transient obstacles: no cost to go anywhere, so the
+    # straight-line distance decides, as without transient obstacles
+    boxed = np.zeros((5, 5), dtype=bool)
+    boxed[1:4, 3] = boxed[1, 4] = boxed[3, 4] = True
+    person = np.zeros((5, 5), dtype=bool)
+    person[0, 0] = True
+    a = plan(np.zeros((5, 5)), (2, 0), (2, 4), obstacles=boxed | person, nearest=True)
+    b = plan(
+        np.zeros((5, 5)), (2, 0), (2, 4), obstacles=boxed | person, nearest=True, transient=person
+    )
+    assert a.tolist() == b.tolist()
+    # (2, 2), (0, 4) and (4, 4) are all two cells from the goal: the cheapest to reach wins
+    assert a.tolist() == [[2, 0], [2, 1], [2, 2]]
