@@ -33,8 +33,8 @@ def test_from_the_front_no_map_cuts_in_and_our_map_joins_at_the_end(model):
 
 
 def test_own_perception_keeps_the_queue_and_repeats_exactly(model):
-    a = run_episode("queue-side", 0, "ours-perception", model).metrics
-    b = run_episode("queue-side", 0, "ours-perception", model).metrics
+    a = run_episode("queue-side", 4, "ours-perception", model).metrics
+    b = run_episode("queue-side", 4, "ours-perception", model).metrics
     assert asdict(a) == asdict(b)
     assert a.success and not a.cut_in and a.collisions == 0
     assert a.closest > 0.3  # never nearer than 0.3 m from its footprint to anyone's centre

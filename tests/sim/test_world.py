@@ -44,35 +44,58 @@ def test_queue_places_are_one_spacing_apart_from_the_service_point():
     assert s[0] == pytest.approx(5.0)
 
 
+def _settle(w, seconds, robot):
+    end = w.t + seconds
+    while w.t < end:
+        w.step(0.1, robot, np.zeros(2))
+
+
+def _arcs(w, people):
+    return [float(w.queue.arc(p.xy)[1][0]) for p in people]
+
+
 def test_the_head_is_served_and_the_rest_move_up():
     w = make_world("queue-back", 5)
     q = w.queue
     w.next_arrival = math.inf  # nobody new: count the moves
-    first = len([p for p in w.people if p.role == "queue"])
+    first = sorted((p for p in w.people if p.role == "queue"), key=lambda p: _arcs(w, [p])[0])
     far = np.array([-1.0, -5.0])  # the robot out of the way
-    t_end = w.next_call + q.service + 8.0
-    while w.t < t_end:
-        w.step(0.1, far, np.zeros(2))
-    left = [p for p in w.people if p.role == "queue"]
-    assert w.served == 2  # called at next_call and one service later, both gone
-    assert len(left) == first - 2
-    arcs = sorted(float(q.arc(p.xy)[1][0]) for p in left)
-    assert arcs == pytest.approx([(k + 1) * q.spacing for k in range(len(left))], abs=0.02)
+    w.next_call = 0.05  # the head is called at once, then nobody for a while
+    _settle(w, 0.1, far)
+    w.next_call = math.inf
+    _settle(w, 15.0, far)
+    assert w.served == 1
+    assert first[0] not in w.people
+    # the others one place up each
+    assert _arcs(w, first[1:]) == pytest.approx(
+        [(k + 1) * q.spacing for k in range(len(first) - 1)], abs=0.02
+    )
 
 
-def test_people_behind_the_robot_in_line_keep_a_spacing_behind_it():
+def test_people_behind_the_robot_in_line_keep_behind_it():
     w = make_world("queue-back", 5)
     q = w.queue
     w.next_call = w.next_arrival = math.inf
-    waiting = sorted(w.people, key=lambda p: float(q.arc(p.xy)[1][0]))
-    # the robot stands in line just behind the second person: the ones behind keep behind it
-    s_robot = 2 * q.spacing + 0.4 * q.spacing
-    robot = q.at(s_robot)[0]
-    for _ in range(100):
-        w.step(0.1, robot, np.zeros(2))
+    waiting = sorted(w.people, key=lambda p: _arcs(w, [p])[0])
+    # the robot steps into line just behind the second person: the ones behind it make room,
+    # one place back each
+    robot = q.at(2.4 * q.spacing)[0]
+    _settle(w, 12.0, robot)
     assert w.line(robot)[2] is None
-    for k, p in enumerate(waiting[2:]):
-        assert float(q.arc(p.xy)[1][0]) == pytest.approx(s_robot + (k + 1) * q.spacing, abs=0.02)
+    behind = waiting[2:]
+    assert _arcs(w, behind) == pytest.approx(
+        [(k + 4) * q.spacing for k in range(len(behind))], abs=0.02
+    )
+    # the head is served; the robot stays where it is: nobody passes it, they wait a spacing
+    # behind it
+    w.next_call = w.t
+    _settle(w, 0.1, robot)
+    w.next_call = math.inf
+    _settle(w, 15.0, robot)
+    assert w.served == 1
+    assert _arcs(w, behind) == pytest.approx(
+        [(k + 3.4) * q.spacing for k in range(len(behind))], abs=0.02
+    )
 
 
 def test_camera_sees_the_field_of_view_and_not_behind_a_nearer_person():
