@@ -44,6 +44,7 @@ __all__ = [
     "Actor",
     "SampleWorld",
     "Sprite",
+    "ray_circle",
     "read_ground_truth",
     "write_sample",
 ]
@@ -444,7 +445,7 @@ class SampleWorld:
         d = np.stack([np.cos(ang), np.sin(ang)], axis=1)
         r = _ray_boxes_2d(o, d, self.room, self.counter)
         for xy in self.people_xy(ns):
-            r = np.minimum(r, _ray_circle(o, d, xy, LEG_RADIUS))
+            r = np.minimum(r, ray_circle(o, d, xy, LEG_RADIUS))
         r = r + rng.normal(0.0, 0.01, size=r.shape)
         r = np.where(r > 25.0, np.inf, r).astype(np.float32)
         return Scan(ns, "base_laser_link", a_min, inc, r, 0.05, 25.0)
@@ -543,7 +544,7 @@ def _ray_boxes_2d(
     return np.where(box, np.minimum(r, tn), r)
 
 
-def _ray_circle(o: np.ndarray, d: np.ndarray, c: np.ndarray, radius: float) -> np.ndarray:
+def ray_circle(o: np.ndarray, d: np.ndarray, c: np.ndarray, radius: float) -> np.ndarray:
     """Range along unit rays ``d`` from ``o`` to a circle; inf where missed."""
     oc = c - o
     b = d @ oc

@@ -18,10 +18,10 @@ import numpy as np
 
 from calib.records import PersonObservation, Scan
 from calib.transform import Transform, rpy_to_matrix
+from sampleworld.world import LEG_RADIUS, ray_circle
 
 __all__ = ["CameraModel", "LaserModel", "laser_pose"]
 
-LEG_RADIUS = 0.15  # as the sample recording's legs [m]
 LASER_X = 0.202  # the laser's offset in front of the base's centre (TIAGo's base_laser_link) [m]
 LASER_Z = 0.0945
 
@@ -146,18 +146,10 @@ class LaserModel:
         if len(walls):
             r = np.minimum(r, _ray_segments(o, d, walls))
         for c in np.asarray(people, dtype=np.float64).reshape(-1, 2):
-            r = np.minimum(r, _ray_circle(o, d, c, LEG_RADIUS))
+            r = np.minimum(r, ray_circle(o, d, c, LEG_RADIUS))
         r = r + rng.normal(0.0, self.sigma, size=n)
         r = np.where(r > self.range_max, np.inf, r).astype(np.float32)
         return Scan(stamp_ns, "base_laser_link", a_min, self.step, r, 0.05, self.range_max), tf
-
-
-def _ray_circle(o: np.ndarray, d: np.ndarray, c: np.ndarray, radius: float) -> np.ndarray:
-    oc = c - o
-    b = d @ oc
-    disc = b * b - (oc @ oc - radius * radius)
-    t = b - np.sqrt(np.maximum(disc, 0.0))
-    return np.where((disc >= 0) & (t > 0), t, np.inf)
 
 
 def _ray_segments(o: np.ndarray, d: np.ndarray, walls: np.ndarray) -> np.ndarray:
