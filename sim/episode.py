@@ -21,8 +21,9 @@ walls and, as the laser's obstacle layer marks them, people within 10 m as discs
 ``INFLATION`` (they are physical obstacles; their social meaning is the map's job). The planner
 is ours (``costmap.planner.plan``, NavFn's cost weighting) with a goal tolerance: when the goal
 is out of reach (someone stands in the way) it plans as far along its way as the people allow
-(``transient``), so the robot waits behind the last person of a queue. The controller is a pure pursuit at ≤ ``V_MAX`` behind a
-collision monitor: it does not drive on while a person stands in the stretch before it.
+(``transient``), so the robot waits behind the last person of a queue. The controller is a
+pure pursuit at ≤ ``V_MAX`` behind a collision monitor: it does not drive on while a person
+stands in the stretch before it.
 """
 
 from __future__ import annotations
