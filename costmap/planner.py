@@ -67,6 +67,14 @@ def _edges(size: int) -> tuple[np.ndarray, ...]:
     return tuple(np.concatenate(x) for x in (src, dst, length, side_a, side_b, diag))
 
 
+def _graph(flat: np.ndarray, blocked: np.ndarray, cfg: PlannerConfig, n: int) -> csr_matrix:
+    """The step graph of a flattened (n·n,) cost grid without its ``blocked`` cells."""
+    src, dst, length, side_a, side_b, diag = _edges(n)
+    ok = ~blocked[src] & ~blocked[dst] & ~(diag & blocked[side_a] & blocked[side_b])
+    weight = length[ok] * (1.0 + cfg.cost_weight * 0.5 * (flat[src[ok]] + flat[dst[ok]]))
+    return csr_matrix((weight, (src[ok], dst[ok])), shape=(n * n, n * n))
+
+
 def blocked_cells(
     cost: np.ndarray, people_cells: tuple[np.ndarray, np.ndarray] | None, cfg: PlannerConfig
 ) -> np.ndarray:
@@ -132,11 +140,8 @@ def plan(
     g = int(goal[0]) * n + int(goal[1])
     if blocked[s] or (blocked[g] and not nearest):
         return None
-    src, dst, length, side_a, side_b, diag = _edges(n)
-    ok = ~blocked[src] & ~blocked[dst] & ~(diag & blocked[side_a] & blocked[side_b])
     flat = cost.ravel()
-    weight = length[ok] * (1.0 + cfg.cost_weight * 0.5 * (flat[src[ok]] + flat[dst[ok]]))
-    graph = csr_matrix((weight, (src[ok], dst[ok])), shape=(n * n, n * n))
+    graph = _graph(flat, blocked, cfg, n)
     dist, pred = dijkstra(graph, directed=True, indices=s, return_predecessors=True)
     if not np.isfinite(dist[g]):
         if not nearest:
@@ -145,12 +150,9 @@ def plan(
         near = np.hypot(reach // n - int(goal[0]), reach % n - int(goal[1]))
         keys: tuple[np.ndarray, ...] = (dist[reach], near)
         if transient is not None:
-            free = blocked.reshape(n, n) & ~transient.astype(bool)
-            ok = ~free.ravel()[src] & ~free.ravel()[dst]
-            ok &= ~(diag & free.ravel()[side_a] & free.ravel()[side_b])
-            w = length[ok] * (1.0 + cfg.cost_weight * 0.5 * (flat[src[ok]] + flat[dst[ok]]))
+            lasting = blocked & ~transient.astype(bool).ravel()
             # edge weights are symmetric: the cost from the goal is the cost to go to it
-            to_go = dijkstra(csr_matrix((w, (src[ok], dst[ok])), shape=(n * n, n * n)), indices=g)
+            to_go = dijkstra(_graph(flat, lasting, cfg, n), indices=g)
             keys = (*keys, to_go[reach])  # first; where nothing goes on to the goal, all inf
         g = int(reach[np.lexsort(keys)[0]])
     path = [g]
