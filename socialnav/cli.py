@@ -305,17 +305,23 @@ def _cmd_sim(args: argparse.Namespace) -> int:
 
     scenarios = _choices(args.scenarios, SCENARIOS, "--scenarios")
     conditions = _choices(args.conditions, (*CONDITIONS, PIPELINE), "--conditions", CONDITIONS)
+    if args.seed < 0:
+        raise UserError(f"--seed must be ≥ 0, got {args.seed}")
     out = Path(args.out)
+    from costmap.model import load_model
+
+    # here, not first in each worker: a bad --model is one line before any episode runs
+    model = load_model(args.model, threads=1)
     if args.gif:
-        from costmap.model import load_model
         from sim.animate import animate
         from sim.episode import run_episode
 
         scenario, _, seed = args.gif.partition(":")
-        _choices(scenario, SCENARIOS, "--gif")
-        if not seed.isdigit():
-            raise UserError(f"--gif takes SCENARIO:SEED, e.g. queue-side:3; got {args.gif!r}")
-        model = load_model(args.model, threads=1)
+        if scenario not in SCENARIOS or not seed.isdigit():
+            raise UserError(
+                f"--gif takes SCENARIO:SEED, e.g. queue-side:3, a scenario of "
+                f"{', '.join(SCENARIOS)}; got {args.gif!r}"
+            )
         eps = []
         for c in conditions:
             if c == PIPELINE:

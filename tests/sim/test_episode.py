@@ -114,6 +114,9 @@ def test_summary_of_hand_made_rows():
         (["--conditions", "none,ours"], "--conditions: unknown ours; choose from all, none,"),
         (["--scenarios", "lobby"], "--scenarios: unknown lobby; choose from all, queue-front"),
         (["--gif", "queue-front"], "--gif takes SCENARIO:SEED"),
+        (["--gif", "all:0"], "--gif takes SCENARIO:SEED"),
+        (["--seed", "-1"], "--seed must be ≥ 0, got -1"),
+        (["--model", "nowhere.safetensors"], "nowhere.safetensors"),
         (["--episodes", "0"], "--episodes must be positive"),
     ],
 )
