@@ -11,7 +11,7 @@ from __future__ import annotations
 import json
 import multiprocessing as mp
 import os
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import asdict
 from pathlib import Path
 from typing import Any
@@ -21,7 +21,7 @@ import numpy as np
 from sim.episode import CONDITIONS, run_episode
 from sim.world import SCENARIOS
 
-__all__ = ["episode_plan", "run_set", "summarise", "table", "write_set"]
+__all__ = ["episode_plan", "run_set", "run_tasks", "summarise", "table", "write_set"]
 
 _MODEL: Any = None
 
@@ -74,25 +74,41 @@ def run_set(
             raise ValueError(msg)
     plan = episode_plan(episodes, scenarios, seed)
     tasks = [(s, k, c) for c in conditions for s, k in plan]
-    jobs = jobs or len(os.sched_getaffinity(0))
+    rows = run_tasks(tasks, _run, _init, (weights,), jobs=jobs, progress=progress)
+    order = {t: i for i, t in enumerate(tasks)}
+    rows.sort(key=lambda r: order[(r["scenario"], r["seed"], r["condition"])])
+    return rows
+
+
+def run_tasks(
+    tasks: Sequence[Any],
+    run: Callable[[Any], dict[str, Any]],
+    init: Callable[..., None],
+    initargs: tuple[Any, ...],
+    *,
+    jobs: int | None = None,
+    progress: bool = True,
+    desc: str = "episodes",
+) -> list[dict[str, Any]]:
+    """``run`` on every task, in ``jobs`` spawned processes set up by ``init`` (this process
+    alone for one job), behind a progress bar; rows in the order they finish."""
     from tqdm import tqdm
 
-    bar = tqdm(total=len(tasks), desc="episodes", unit="ep", disable=not progress)
+    jobs = jobs or len(os.sched_getaffinity(0))
+    bar = tqdm(total=len(tasks), desc=desc, unit="ep", disable=not progress)
     rows: list[dict[str, Any]] = []
     if jobs == 1:
-        _init(weights)
+        init(*initargs)
         for t in tasks:
-            rows.append(_run(t))
+            rows.append(run(t))
             bar.update()
     else:
         ctx = mp.get_context("spawn")  # a fresh interpreter: no threads inherited mid-state
-        with ctx.Pool(jobs, initializer=_init, initargs=(weights,)) as pool:
-            for row in pool.imap_unordered(_run, tasks, chunksize=1):
+        with ctx.Pool(jobs, initializer=init, initargs=initargs) as pool:
+            for row in pool.imap_unordered(run, tasks, chunksize=1):
                 rows.append(row)
                 bar.update()
     bar.close()
-    order = {t: i for i, t in enumerate(tasks)}
-    rows.sort(key=lambda r: order[(r["scenario"], r["seed"], r["condition"])])
     return rows
 
 

@@ -11,7 +11,6 @@ maps the robot drove on, cell for cell (tested).
 
 from __future__ import annotations
 
-import multiprocessing as mp
 import shutil
 from collections.abc import Sequence
 from dataclasses import asdict
@@ -207,23 +206,13 @@ def run_pipeline_set(
     progress: bool = True,
 ) -> list[dict[str, Any]]:
     """Episodes (scenario, seed) under ``ours-pipeline`` in ``jobs`` processes of one CPU
-    each; each one's recording in ``out/<scenario>-<seed>/`` (none without ``out``)."""
-    from tqdm import tqdm
+    each; each one's recording in ``out/recordings/<scenario>-<seed>/`` (none without ``out``)."""
+    from sim.batch import run_tasks
 
     tasks = [(s, k, None if out is None else str(out / "recordings" / f"{s}-{k}")) for s, k in plan]
-    bar = tqdm(total=len(tasks), desc="episodes (pipeline)", unit="ep", disable=not progress)
-    rows: list[dict[str, Any]] = []
-    if jobs == 1:
-        _init(1)
-        for t in tasks:
-            rows.append(_run(t))
-            bar.update()
-    else:
-        with mp.get_context("spawn").Pool(jobs, initializer=_init, initargs=(1,)) as pool:
-            for row in pool.imap_unordered(_run, tasks, chunksize=1):
-                rows.append(row)
-                bar.update()
-    bar.close()
+    rows = run_tasks(
+        tasks, _run, _init, (1,), jobs=jobs, progress=progress, desc="episodes (pipeline)"
+    )
     order = {(s, k): i for i, (s, k) in enumerate(plan)}
     rows.sort(key=lambda r: order[(r["scenario"], r["seed"])])
     return rows
