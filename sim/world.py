@@ -186,10 +186,9 @@ class World:
         """Who waits in line, head first; ``None`` is the robot when it is in line."""
         if self.queue is None:
             return []
-        waiting = [p for p in self.people if p.role == "queue" and p.joined is not None]
-        arcs = [float(self.queue.arc(p.xy)[1][0]) for p in waiting]
-        entries: list[tuple[float, Person | None]] = list(zip(arcs, waiting))
-        if robot_xy is not None and self.in_line(robot_xy):
+        waiting, arcs = self._waiting()
+        entries: list[tuple[float, Person | None]] = list(zip(arcs.tolist(), waiting))
+        if robot_xy is not None and self._in_line(robot_xy, arcs):
             entries.append((float(self.queue.arc(robot_xy)[1][0]), None))
         # the served person walks on to the service point: first whatever their arc
         entries.sort(key=lambda e: (not (e[1] is not None and e[1].leaving), e[0]))
@@ -198,11 +197,19 @@ class World:
     def in_line(self, xy: np.ndarray, band: float = 0.65) -> bool:
         """Whether ``xy`` stands in the queue's line: within ``band`` of it and no farther back
         than a spacing and a metre behind the last one waiting."""
-        if self.queue is None:
-            return False
-        d, s = self.queue.arc(xy)
+        return self.queue is not None and self._in_line(xy, self._waiting()[1], band)
+
+    def _waiting(self) -> tuple[list[Person], np.ndarray]:
+        """The people who took their place in line, and their arc lengths along it."""
+        assert self.queue is not None
         waiting = [p for p in self.people if p.role == "queue" and p.joined is not None]
-        last = max((float(self.queue.arc(p.xy)[1][0]) for p in waiting), default=0.0)
+        xy = np.array([p.xy for p in waiting]).reshape(-1, 2)
+        return waiting, self.queue.arc(xy)[1] if waiting else np.zeros(0)
+
+    def _in_line(self, xy: np.ndarray, arcs: np.ndarray, band: float = 0.65) -> bool:
+        assert self.queue is not None
+        d, s = self.queue.arc(xy)
+        last = float(arcs.max()) if len(arcs) else 0.0
         return bool(d[0] < band and s[0] <= last + self.queue.spacing + 1.0)
 
     # --- time -----------------------------------------------------------------------------
