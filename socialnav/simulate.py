@@ -81,8 +81,7 @@ class PipelinePerception:
         from bags.reader import PROFILES, typestore_for
         from bags.writer import staging_dir
 
-        if out.exists():
-            shutil.rmtree(out)
+        # an earlier recording there is replaced only once this one is complete (``publish``)
         self._store = typestore_for(False)
         self._f = MessageFactory(self._store, False)
         self._profile = PROFILES["tiago-ros2"]
