@@ -8,7 +8,8 @@ ROS 1 sample recording on its clock, as a robot would (``scripts/ros1_play.py --
 ROS 2: ``socialnav live --ros2`` on Fast DDS in a private network namespace and
 ``scripts/ros2_play.py --realtime`` beside it. The sample is written with its camera at
 ``--rate`` Hz (default 10; TF at 20 Hz, a scan 37 ms after each image) and played
-``--minutes`` long (looped: each loop the time jumps back and the tracks restart).
+``--minutes`` long (looped; ROS 2: the time going on across loops as a robot's clock does,
+``ros2_play.py --continuous``; ROS 1: each loop the time jumps back and the tracks restart).
 
 Reports the share of images that got a cost map, cost maps per second, the latency from
 publishing a colour image to receiving its cost map (median, 95th percentile, max; per minute
@@ -94,6 +95,7 @@ def main() -> None:
             node_cmd = in_private_network([str(py), "-m", "socialnav", *node_args])
             player = [str(py), str(ROOT / "scripts" / "ros2_play.py")]
         play = [*player, str(bag), str(out), "--realtime", "--repeat", str(repeat)]
+        play += ["--continuous"] if args.ros2 and repeat > 1 else []
         node = subprocess.Popen(node_cmd, env=env, stderr=subprocess.PIPE, text=True, cwd=ROOT)
         err_lines: list[str] = []
         reader = threading.Thread(target=lambda: err_lines.extend(node.stderr), daemon=True)
@@ -126,7 +128,8 @@ def main() -> None:
     stamps = np.array([int(k.rsplit(":", 1)[-1]) for k in keys])
     got = [k for k in keys if k in r["received"]]
     lat = np.array([r["received"][k] - r["sent"][k] for k in got]) * 1e3
-    one_loop = (stamps.max() - stamps.min()) / 1e9 + 1 / args.rate
+    first = stamps[[k.split(":")[0] == "0" for k in keys]] if repeat > 1 else stamps
+    one_loop = (first.max() - first.min()) / 1e9 + 1 / args.rate
     print(f"middleware: {'ROS 1 (rosmaster, rospy)' if args.ros1 else 'ROS 2 (rclpy, Fast DDS)'}")
     print(f"recording: {bag.name}, camera at {args.rate:g} Hz, played {repeat} time(s)")
     share = 100 * len(got) / len(keys)

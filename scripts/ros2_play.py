@@ -2,7 +2,7 @@
 
 Run by the ROS 2 environment's Python (rclpy), inside the same network namespace as the node:
 
-    python scripts/ros2_play.py BAG OUT.json [--realtime] [--rate X] [--repeat N]
+    python scripts/ros2_play.py BAG OUT.json [--realtime] [--rate X] [--repeat N [--continuous]]
                                 [--drop-camera FROM:TO] [--skip TOPIC ...] [--tf-best-effort]
 
 The bag's messages go out as recorded, serialized (CDR, as ``ros2 bag play`` sends them), with
@@ -11,10 +11,12 @@ receives them in the bag's order across topics); before each colour image it wai
 map of the one before, so that the node processes every frame, as a replay does
 (tests/socialnav/test_ros2.py). ``--realtime``: on the bag's clock (``--rate`` times as fast)
 and nobody waits, as from a robot (scripts/bench_live.py). ``--repeat N`` plays the bag N times,
-its stamps restarting each time (a player restarted); ``--drop-camera A:B`` leaves out colour
-and depth images stamped A to B seconds into the bag (a camera that stops); ``--skip`` leaves
-topics out; ``--tf-best-effort`` publishes ``/tf`` best effort (as some TF relays do) instead of
-reliable.
+its stamps restarting each time (a player restarted), or with ``--continuous`` going on where
+the loop before ended (a robot's clock: every stamp of loop k moved k bag lengths later, the
+messages restamped; the people and the robot still jump back); ``--drop-camera A:B`` leaves
+out colour and depth images stamped A to B seconds into the bag (a camera that stops);
+``--skip`` leaves topics out; ``--tf-best-effort`` publishes ``/tf`` best effort (as some TF
+relays do) instead of reliable.
 
 OUT.json: ``{"images": [stamp_ns, ...], "sent": {stamp: wall s}, "costmaps": {stamp: {...}},
 "received": {stamp: wall s}, "people": {stamp: [[x, y], ...]}}``; wall times are
@@ -25,6 +27,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import struct
 import sys
 import time
 from pathlib import Path
@@ -65,6 +68,27 @@ def _bag_messages(path: Path, skip: set[str]) -> tuple[list, dict]:
     return out, roles
 
 
+def _restamp(msgtype: str, raw: bytes, shift_ns: int, typestore) -> bytes:
+    """The serialized message with every header stamp ``shift_ns`` later."""
+    if shift_ns == 0:
+        return raw
+    if msgtype == "tf2_msgs/msg/TFMessage":
+        msg = typestore.deserialize_cdr(raw, msgtype)
+        for tr in msg.transforms:
+            ns = tr.header.stamp.sec * 10**9 + tr.header.stamp.nanosec + shift_ns
+            tr.header.stamp.sec, tr.header.stamp.nanosec = divmod(ns, 10**9)
+        return bytes(typestore.serialize_cdr(msg, msgtype))
+    fields = typestore.fielddefs[msgtype][1]
+    if not fields or fields[0][0] != "header":
+        return raw  # no stamp to move
+    # a message that starts with a std_msgs/Header: its stamp right after the 4-byte CDR
+    # encapsulation header, int32 seconds and uint32 nanoseconds in the encapsulation's order
+    order = "<" if raw[1] == 1 else ">"
+    sec, nsec = struct.unpack_from(order + "iI", raw, 4)
+    sec, nsec = divmod(sec * 10**9 + nsec + shift_ns, 10**9)
+    return raw[:4] + struct.pack(order + "iI", sec, nsec) + raw[12:]
+
+
 def _class(msgtype: str) -> type:
     import importlib
 
@@ -79,6 +103,7 @@ def main() -> None:
     ap.add_argument("--realtime", action="store_true")
     ap.add_argument("--rate", type=float, default=1.0)
     ap.add_argument("--repeat", type=int, default=1)
+    ap.add_argument("--continuous", action="store_true", help="with --repeat: time goes on")
     ap.add_argument("--drop-camera", metavar="FROM:TO")
     ap.add_argument("--skip", nargs="*", default=[])
     ap.add_argument("--tf-best-effort", action="store_true")
@@ -93,6 +118,17 @@ def main() -> None:
     msgs, roles = _bag_messages(Path(args.bag), SKIP | set(args.skip))
     by_topic = {v: k for k, v in roles.items() if v}
     t_bag0 = min(m[2] for m in msgs if m[0] != roles["tf_static"])
+    # --continuous: a loop is as long as its camera images span and one period more (the
+    # camera keeps its rate across the seam), and longer than every other stamp's span
+    rgb = sorted(m[2] for m in msgs if m[0] == roles["rgb"])
+    period = sorted(b - a for a, b in zip(rgb, rgb[1:]))[len(rgb) // 2] if len(rgb) > 1 else 10**8
+    length_ns = rgb[-1] - rgb[0] + period if rgb else period
+    last = max(m[2] for m in msgs if by_topic.get(m[0]) in CLOCK_TOPICS)
+    while t_bag0 + length_ns <= last:
+        length_ns += period
+    from bags.reader import typestore_for
+
+    typestore = typestore_for(False)
     drop = None
     if args.drop_camera:
         a, b = (float(v) for v in args.drop_camera.split(":"))
@@ -168,10 +204,15 @@ def main() -> None:
     images, pending, sent = [], [], {}
     for k in range(args.repeat):
         loop[0] = k
-        t0_wall = time.monotonic()
-        for topic, _, stamp, raw in msgs:
+        shift = k * length_ns if args.continuous else 0
+        if k == 0 or not args.continuous:
+            t0_wall = time.monotonic()
+        for topic, msgtype, stamp, raw in msgs:
             role = by_topic.get(topic)
-            if drop and role in ("rgb", "depth") and drop[0] <= stamp <= drop[1]:
+            if shift and topic != roles["tf_static"]:
+                raw = _restamp(msgtype, raw, shift, typestore)
+            stamp += shift
+            if drop and role in ("rgb", "depth") and drop[0] <= stamp - shift <= drop[1]:
                 continue
             if args.realtime:
                 due = t0_wall + (stamp - t_bag0) / 1e9 / args.rate
@@ -196,7 +237,7 @@ def main() -> None:
             if args.realtime:
                 continue
             time.sleep(GAP_S)
-        if k + 1 < args.repeat:  # the stamps start again: a player restarted
+        if k + 1 < args.repeat and not args.continuous:  # the stamps start again: a restart
             time.sleep(0.5)
     end = time.monotonic() + (2.0 if args.realtime else WAIT_S)
     while any(key(s) not in received for s in pending) and time.monotonic() < end:

@@ -240,6 +240,9 @@ def test_ros2_peer_restarts_and_camera_stops(tmp_path, sprites):
         node.wait_for("frames again; publishing resumes", timeout=10)
         # the player restarts (a new DDS participant), its time starting again
         second = node.play(bag, tmp_path / "b.json", "--realtime", "--skip", "/tf_static")
+        # played twice, its time going on (a robot's clock): one restart at its start, none
+        # at the seam, and every frame of the second loop mapped
+        third = node.play(bag, tmp_path / "c.json", "--repeat", "2", "--continuous")
     finally:
         code = node.stop()
     text = node.text()
@@ -252,8 +255,15 @@ def test_ros2_peer_restarts_and_camera_stops(tmp_path, sprites):
     # the static TF was kept (without it no frame could be placed: none would get a map); how
     # many get one in real time is the benchmark's business (DDS stalls skip some)
     assert len(second["received"]) >= 0.5 * len(second["images"])
+    loop2 = [k for k in third["images"] if k.startswith("1:")]
+    assert len(loop2) == len(third["images"]) // 2 and all(k in third["received"] for k in loop2)
+    stamps = [int(k.split(":")[1]) for k in third["images"]]
+    assert all(b > a for a, b in zip(stamps, stamps[1:]))  # the seam too
+    # the camera's period at the seam, and one more: the sample's TF starts a period before
+    # its camera, and the next loop's TF must come after this one's
+    assert stamps[len(loop2)] - stamps[len(loop2) - 1] == 2 * 10**8
     m = re.search(r"socialnav live: (\d+) frames processed.* (\d+) tracking restarts", text)
-    assert m is not None and int(m[2]) == 1
+    assert m is not None and int(m[2]) == 2
     ids = re.search(r"(\d+) people tracked", text)
     assert ids is not None and int(ids[1]) <= 2 * 9  # never more ids than people, per restart
 
@@ -290,3 +300,42 @@ def test_ros2_missing_tf_is_said_once(tmp_path, sample2):
 
 if __name__ == "__main__":
     sys.exit(pytest.main([__file__, "-v"]))
+
+
+def test_player_restamps_headers_and_tf_in_place_of_their_stamps():
+    import importlib.util
+
+    from bags.reader import typestore_for
+
+    spec = importlib.util.spec_from_file_location("ros2_play", PLAYER)
+    play = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(play)
+    ts = typestore_for(False)
+    Time, Header = ts.types["builtin_interfaces/msg/Time"], ts.types["std_msgs/msg/Header"]
+    Image = ts.types["sensor_msgs/msg/Image"]
+    img = Image(
+        Header(Time(7, 900_000_000), "cam"), 1, 3, "rgb8", 0, 3, np.arange(3, dtype=np.uint8)
+    )
+    raw = bytes(ts.serialize_cdr(img, "sensor_msgs/msg/Image"))
+    out = ts.deserialize_cdr(
+        play._restamp("sensor_msgs/msg/Image", raw, 2_300_000_000, ts), "sensor_msgs/msg/Image"
+    )
+    assert (out.header.stamp.sec, out.header.stamp.nanosec) == (10, 200_000_000)  # carried
+    assert out.header.frame_id == "cam" and out.data.tolist() == [0, 1, 2]
+    TS = ts.types["geometry_msgs/msg/TransformStamped"]
+    Tr, V, Q = (ts.types[f"geometry_msgs/msg/{n}"] for n in ("Transform", "Vector3", "Quaternion"))
+    tf = ts.types["tf2_msgs/msg/TFMessage"](
+        [
+            TS(Header(Time(s, 0), "odom"), "base", Tr(V(1.0, 2.0, 0.0), Q(0.0, 0.0, 0.0, 1.0)))
+            for s in (3, 4)
+        ]
+    )
+    raw = bytes(ts.serialize_cdr(tf, "tf2_msgs/msg/TFMessage"))
+    out = ts.deserialize_cdr(
+        play._restamp("tf2_msgs/msg/TFMessage", raw, 5 * 10**9, ts), "tf2_msgs/msg/TFMessage"
+    )
+    assert [t.header.stamp.sec for t in out.transforms] == [8, 9]
+    assert out.transforms[1].transform.translation.y == 2.0
+    Float = ts.types["std_msgs/msg/Float64"]  # no header: left as it is
+    raw = bytes(ts.serialize_cdr(Float(1.5), "std_msgs/msg/Float64"))
+    assert play._restamp("std_msgs/msg/Float64", raw, 10**9, ts) == raw
