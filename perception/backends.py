@@ -46,6 +46,7 @@ __all__ = [
     "ExportedDetector",
     "cache_dir",
     "ensure_int8",
+    "int8_current",
     "int8_folder",
     "int8_status",
     "letterbox_params",
@@ -333,14 +334,19 @@ def int8_status(weights: Path | None = None) -> tuple[bool, str]:
     not (no model yet, the gate failed, the CPU runs no INT8)."""
     import json
 
+    from perception.quantize import RECIPE
+
     src = Path(weights) if weights is not None else default_weights()
     record = int8_folder(src) / "calibration.json"
     if not record.is_file():
         return False, "no INT8 model yet"
     try:
-        gate = json.loads(record.read_text())["gate"]
+        doc = json.loads(record.read_text())
+        gate = doc["gate"]
     except (OSError, ValueError, KeyError) as err:
         return False, f"{record} unreadable ({err})"
+    if doc.get("recipe", 1) != RECIPE:
+        return False, f"the INT8 model was made by an older recipe ({record})"
     if not gate.get("passed"):
         return False, f"the INT8 model failed its gate against FP32 ({record})"
     return True, "gate passed"
@@ -424,13 +430,25 @@ def ensure_int8(
 
     src = Path(weights) if weights is not None else default_weights()
     folder = int8_folder(src)
-    if (folder / "calibration.json").is_file():
+    if int8_current(folder):
         return folder
     with _cache_lock(folder):  # replay --jobs workers start together: one quantizes
-        if (folder / "calibration.json").is_file():
+        if int8_current(folder):
             return folder
         _quantize_into(folder, src, calibration, progress)
     return folder
+
+
+def int8_current(folder: Path) -> bool:
+    """Whether ``folder`` holds an INT8 model made by today's recipe (its gate passed or not)."""
+    import json
+
+    from perception.quantize import RECIPE
+
+    try:
+        return json.loads((folder / "calibration.json").read_text()).get("recipe", 1) == RECIPE
+    except (OSError, ValueError):
+        return False
 
 
 @contextmanager

@@ -6,7 +6,9 @@ the model keeps its dynamic input), and writes the INT8 model into the export ca
 ``calibration.json`` that says what it was calibrated on and how it agreed with FP32 on
 held-out frames (``gate``). The detection head (box decoding, the distribution focal loss and
 the score sigmoid) stays in floating point, as ultralytics' own INT8 export keeps it: quantized,
-the scores lose their calibration.
+the scores lose their calibration. So does the stem (the first convolution, on the image
+itself): quantized, it cost far, small people a few hundredths of their score (the sample's
+queue head, 8.8 m away, fell under the threshold on an AVX2 CPU; README "Speed").
 
 The gate compares INT8 with FP32 box for box on the held-out images: every FP32 person box
 (score ≥ ``GATE_SCORE``) must be found by INT8 with IoU ≥ ``GATE_IOU`` in ``GATE_RECALL`` of the
@@ -32,6 +34,7 @@ __all__ = [
     "GATE_IOU",
     "GATE_RECALL",
     "GATE_SCORE",
+    "RECIPE",
     "Gate",
     "box_agreement",
     "box_iou",
@@ -107,8 +110,13 @@ def box_iou(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return inter / np.maximum(area_a[:, None] + area_b[None, :] - inter, 1e-9)
 
 
-def _head_scope(model: Any) -> Any:
-    """The ops NNCF leaves in floating point: the detection head and every Sigmoid."""
+#: What the quantization recipe is; a cached INT8 model made by another is made again.
+#: 1: the head in floating point; 2: the stem too.
+RECIPE = 2
+
+
+def _float_scope(model: Any) -> Any:
+    """The ops NNCF leaves in floating point: the stem, the detection head and every Sigmoid."""
     import nncf
 
     ops = model.get_ordered_ops()
@@ -117,11 +125,12 @@ def _head_scope(model: Any) -> Any:
         msg = "the exported model has no Sigmoid: not a YOLOv8 detection export"
         raise WeightsError(msg)
     head = sigmoids[-1].split("/", 1)[0]  # e.g. __module.model.22
+    stem = head.rsplit(".", 1)[0] + ".0"  # __module.model.0: Conv, BatchNorm folded, SiLU
     names = [
         op.get_friendly_name()
         for op in ops
         if op.get_type_name() == "Sigmoid"
-        or op.get_friendly_name().startswith((f"{head}/", f"{head}.dfl"))
+        or op.get_friendly_name().startswith((f"{head}/", f"{head}.dfl", f"{stem}/", f"{stem}."))
     ]
     return nncf.IgnoredScope(names=names)
 
@@ -174,7 +183,7 @@ def quantize(
         model,
         nncf.Dataset(data),
         preset=nncf.QuantizationPreset.MIXED,
-        ignored_scope=_head_scope(model),
+        ignored_scope=_float_scope(model),
         subset_size=len(data),
         # the full bias correction, not the fast one: its boxes are closer to FP32's (held-out
         # median IoU at 640: 0.988 against 0.984; README "Speed")
@@ -200,6 +209,7 @@ def quantize(
         )
     record = {
         "source": source,
+        "recipe": RECIPE,
         "calibration_images": len(images),
         "held_out_images": len(held_out),
         "sizes": list(sizes),

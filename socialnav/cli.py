@@ -243,7 +243,7 @@ def _cmd_quantize(args: argparse.Namespace) -> int:
     import json
     import shutil
 
-    from perception.backends import ensure_int8, int8_folder
+    from perception.backends import ensure_int8, int8_current, int8_folder
     from perception.weights import default_weights
     from sampleworld.sprites import calibration_images
 
@@ -251,7 +251,7 @@ def _cmd_quantize(args: argparse.Namespace) -> int:
         folder = int8_folder(default_weights())
         if args.force:
             shutil.rmtree(folder, ignore_errors=True)
-        elif (folder / "calibration.json").is_file():
+        elif int8_current(folder):
             print(f"{folder} exists (pass --force to quantize again)")
         ensure_int8(calibration_images, progress=True)
     except FileNotFoundError as err:

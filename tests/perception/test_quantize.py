@@ -91,6 +91,55 @@ def test_quantized_detector_agrees_with_fp32_and_records_its_gate(int8):
     assert ensure_int8(lambda: pytest.fail("quantized again"), progress=False) == int8
 
 
+def test_int8_keeps_the_stem_and_the_head_in_float(int8):
+    import openvino as ov
+
+    from perception.quantize import RECIPE
+
+    assert json.loads((int8 / "calibration.json").read_text())["recipe"] == RECIPE == 2
+    ops = ov.Core().read_model(int8 / "yolov8n.xml").get_ordered_ops()
+    convs = [op for op in ops if op.get_type_name() == "Convolution"]
+
+    def weights(op) -> str:  # float weights: a Constant; INT8 ones: dequantized (Multiply)
+        return op.input_value(1).get_node().get_type_name()
+
+    names = [c.get_friendly_name() for c in convs]
+    assert names[0].startswith("__module.model.0.")  # the stem
+    dfl = [i for i, n in enumerate(names) if n.startswith("__module.model.22.dfl")]
+    assert len(dfl) == 1  # the box decoding's one convolution (fixed weights 0..15)
+    assert [weights(convs[i]) for i in (0, dfl[0])] == ["Constant", "Constant"]
+    rest = [c for i, c in enumerate(convs) if i not in (0, dfl[0])]
+    assert len(rest) == 62 and all(weights(c) == "Multiply" for c in rest)
+
+
+def test_int8_of_an_older_recipe_is_made_again(int8):
+    from perception.backends import int8_current, int8_status
+
+    record = int8 / "calibration.json"
+    text = record.read_text()
+    old = json.loads(text)
+    del old["recipe"]  # recipe 1 wrote none
+
+    class CalledError(Exception):
+        pass
+
+    def calibration():
+        raise CalledError
+
+    try:
+        record.write_text(json.dumps(old))
+        assert not int8_current(int8)
+        assert int8_status() == (
+            False,
+            f"the INT8 model was made by an older recipe ({record})",
+        )
+        with pytest.raises(CalledError):
+            ensure_int8(calibration, progress=False)
+    finally:
+        record.write_text(text)
+    assert int8_current(int8) and int8_status() == (True, "gate passed")
+
+
 def test_auto_takes_int8_only_after_a_passed_gate(int8, monkeypatch):
     import perception.backends as backends
 
