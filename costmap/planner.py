@@ -45,9 +45,11 @@ class PlannerConfig:
 
 @lru_cache(maxsize=4)
 def _edges(size: int) -> tuple[np.ndarray, ...]:
-    """Directed 8-connected edges of a size×size grid: src, dst, length, side cells, diagonal."""
-    idx = np.arange(size * size).reshape(size, size)
-    src, dst, length, side_a, side_b, diag = [], [], [], [], [], []
+    """Directed 8-connected edges of a size×size grid, sorted by (src, dst) as a canonical CSR
+    matrix holds them: src, dst (int32), length; and for the diagonal ones their positions in
+    that order and the two cells beside them."""
+    idx = np.arange(size * size, dtype=np.int32).reshape(size, size)
+    src, dst, length, side_a, side_b = [], [], [], [], []
     for dr in (-1, 0, 1):
         for dc in (-1, 0, 1):
             if dr == 0 and dc == 0:
@@ -55,24 +57,32 @@ def _edges(size: int) -> tuple[np.ndarray, ...]:
             r0, r1 = max(0, -dr), size - max(0, dr)
             c0, c1 = max(0, -dc), size - max(0, dc)
             a = idx[r0:r1, c0:c1]
-            b = idx[r0 + dr : r1 + dr, c0 + dc : c1 + dc]
             src.append(a.ravel())
-            dst.append(b.ravel())
+            dst.append(idx[r0 + dr : r1 + dr, c0 + dc : c1 + dc].ravel())
             is_diag = dr != 0 and dc != 0
             length.append(np.full(a.size, np.sqrt(2.0) if is_diag else 1.0))
-            # the two cells beside a diagonal step: (r+dr, c) and (r, c+dc)
-            side_a.append(idx[r0 + dr : r1 + dr, c0:c1].ravel())
-            side_b.append(idx[r0:r1, c0 + dc : c1 + dc].ravel())
-            diag.append(np.full(a.size, is_diag))
-    return tuple(np.concatenate(x) for x in (src, dst, length, side_a, side_b, diag))
+            # the two cells beside a diagonal step: (r+dr, c) and (r, c+dc); -1: not diagonal
+            side_a.append(idx[r0 + dr : r1 + dr, c0:c1].ravel() if is_diag else np.full(a.size, -1))
+            side_b.append(idx[r0:r1, c0 + dc : c1 + dc].ravel() if is_diag else np.full(a.size, -1))
+    edges = [np.concatenate(x) for x in (src, dst, length, side_a, side_b)]
+    order = np.lexsort((edges[1], edges[0]))
+    src, dst, length, side_a, side_b = (x[order] for x in edges)
+    diag = np.flatnonzero(side_a >= 0)
+    return src, dst, length, diag, side_a[diag], side_b[diag]
 
 
 def _graph(flat: np.ndarray, blocked: np.ndarray, cfg: PlannerConfig, n: int) -> csr_matrix:
-    """The step graph of a flattened (n·n,) cost grid without its ``blocked`` cells."""
-    src, dst, length, side_a, side_b, diag = _edges(n)
-    ok = ~blocked[src] & ~blocked[dst] & ~(diag & blocked[side_a] & blocked[side_b])
-    weight = length[ok] * (1.0 + cfg.cost_weight * 0.5 * (flat[src[ok]] + flat[dst[ok]]))
-    return csr_matrix((weight, (src[ok], dst[ok])), shape=(n * n, n * n))
+    """The step graph of a flattened (n·n,) cost grid without its ``blocked`` cells (built as
+    CSR directly: the edges come sorted, so no conversion from coordinates is needed)."""
+    src, dst, length, diag, side_a, side_b = _edges(n)
+    ok = ~(blocked[src] | blocked[dst])
+    ok[diag] &= ~(blocked[side_a] & blocked[side_b])
+    s, d = src[ok], dst[ok]
+    half = (0.5 * cfg.cost_weight) * flat
+    weight = length[ok] * (1.0 + half[s] + half[d])
+    indptr = np.zeros(n * n + 1, dtype=np.int32)
+    np.cumsum(np.bincount(s, minlength=n * n), out=indptr[1:])
+    return csr_matrix((weight, d, indptr), shape=(n * n, n * n))
 
 
 def blocked_cells(

@@ -50,6 +50,9 @@ ROBOT_A, ROBOT_B, ROBOT_RADIUS = 4.0, 0.5, 0.3
 WALL_A, WALL_B = 5.0, 0.1
 QUEUE_SPEED = 0.6  # people moving up in the queue [m/s]
 ARRIVE = 0.25  # a walker is where it was going within this distance [m]
+# the person served is done at the counter within this distance of its service point [m]: a
+# robot waiting its turn 0.4 m from the point kept one aiming at 0.25 m from ever arriving
+SERVED = 0.6
 RASTER = 0.05  # cell of the walls' distance raster [m]
 
 
@@ -242,7 +245,7 @@ class World:
             for p in self.people
             if p.target is not None
             and (p.leaving or p.role == "passer-by")
-            and np.linalg.norm(p.xy - p.target) < ARRIVE
+            and np.linalg.norm(p.xy - p.target) < (SERVED if p.role == "queue" else ARRIVE)
         ]
         for p in gone:
             self.people.remove(p)

@@ -40,6 +40,14 @@ def test_own_perception_keeps_the_queue_and_repeats_exactly(model):
     assert a.closest > 0.3  # never nearer than 0.3 m from its footprint to anyone's centre
 
 
+def test_the_robot_waiting_near_the_counter_lets_the_served_person_finish(model):
+    # the robot waits its turn 0.4 m from the service point; the person served before it is
+    # done within 0.6 m of it (sim.world.SERVED; at 0.25 m it never got there: a timeout)
+    m = run_episode("queue-side", 1, "ours-perception", model).metrics
+    assert m.success and not m.cut_in and m.why == ""
+    assert m.people_served == 5 and m.time_to_goal < 30
+
+
 def test_recorded_episode_has_its_steps_and_maps(model):
     ep = run_episode("queue-back", 1, "ours-perception", model, record=True)
     steps = ep.steps
