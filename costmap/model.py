@@ -186,6 +186,7 @@ class CostModel:
                 "PERFORMANCE_HINT": "LATENCY",
                 "INFERENCE_NUM_THREADS": self.threads or 1,
                 "INFERENCE_PRECISION_HINT": "f32",
+                "ENABLE_CPU_PINNING": False,
             }
             compiled = ov.Core().compile_model(model, "CPU", config)
             request, out = compiled.create_infer_request(), compiled.outputs[0]

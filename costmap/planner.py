@@ -43,46 +43,41 @@ class PlannerConfig:
     cost_weight: float = NAVFN_COST_WEIGHT
 
 
+#: The 8 steps (row, col) in the order of their cells' flat indices: a canonical CSR matrix's
+#: row holds a cell's neighbours in this order.
+_STEPS = tuple((dr, dc) for dr in (-1, 0, 1) for dc in (-1, 0, 1) if (dr, dc) != (0, 0))
+
+
 @lru_cache(maxsize=4)
-def _edges(size: int) -> tuple[np.ndarray, ...]:
-    """Directed 8-connected edges of a size×size grid, sorted by (src, dst) as a canonical CSR
-    matrix holds them: src, dst (int32), length; and for the diagonal ones their positions in
-    that order and the two cells beside them."""
+def _neighbours(size: int) -> np.ndarray:
+    """(size, size, 8) int32: each cell's neighbour's flat index per step of ``_STEPS``."""
     idx = np.arange(size * size, dtype=np.int32).reshape(size, size)
-    src, dst, length, side_a, side_b = [], [], [], [], []
-    for dr in (-1, 0, 1):
-        for dc in (-1, 0, 1):
-            if dr == 0 and dc == 0:
-                continue
-            r0, r1 = max(0, -dr), size - max(0, dr)
-            c0, c1 = max(0, -dc), size - max(0, dc)
-            a = idx[r0:r1, c0:c1]
-            src.append(a.ravel())
-            dst.append(idx[r0 + dr : r1 + dr, c0 + dc : c1 + dc].ravel())
-            is_diag = dr != 0 and dc != 0
-            length.append(np.full(a.size, np.sqrt(2.0) if is_diag else 1.0))
-            # the two cells beside a diagonal step: (r+dr, c) and (r, c+dc); -1: not diagonal
-            side_a.append(idx[r0 + dr : r1 + dr, c0:c1].ravel() if is_diag else np.full(a.size, -1))
-            side_b.append(idx[r0:r1, c0 + dc : c1 + dc].ravel() if is_diag else np.full(a.size, -1))
-    edges = [np.concatenate(x) for x in (src, dst, length, side_a, side_b)]
-    order = np.lexsort((edges[1], edges[0]))
-    src, dst, length, side_a, side_b = (x[order] for x in edges)
-    diag = np.flatnonzero(side_a >= 0)
-    return src, dst, length, diag, side_a[diag], side_b[diag]
+    return np.stack([idx + dr * size + dc for dr, dc in _STEPS], axis=-1)
 
 
 def _graph(flat: np.ndarray, blocked: np.ndarray, cfg: PlannerConfig, n: int) -> csr_matrix:
-    """The step graph of a flattened (n·n,) cost grid without its ``blocked`` cells (built as
-    CSR directly: the edges come sorted, so no conversion from coordinates is needed)."""
-    src, dst, length, diag, side_a, side_b = _edges(n)
-    ok = ~(blocked[src] | blocked[dst])
-    ok[diag] &= ~(blocked[side_a] & blocked[side_b])
-    s, d = src[ok], dst[ok]
-    half = (0.5 * cfg.cost_weight) * flat
-    weight = length[ok] * (1.0 + half[s] + half[d])
+    """The step graph of a flattened (n·n,) cost grid without its ``blocked`` cells, built as
+    CSR directly: per step direction on whole-grid slices (no gathers), entries in the order
+    of a canonical CSR matrix (by cell, then by neighbour index)."""
+    cost, k_cost = flat.reshape(n, n), cfg.cost_weight * 0.5
+    free = ~blocked.reshape(n, n)
+    weight = np.full((n, n, 8), np.nan)
+    for k, (dr, dc) in enumerate(_STEPS):
+        a = (slice(max(0, -dr), n - max(0, dr)), slice(max(0, -dc), n - max(0, dc)))
+        b = (
+            slice(max(0, -dr) + dr, n - max(0, dr) + dr),
+            slice(max(0, -dc) + dc, n - max(0, dc) + dc),
+        )
+        ok = free[a] & free[b]
+        if dr and dc:  # no corner cutting: one of the two cells beside the step is free
+            ok &= free[b[0], a[1]] | free[a[0], b[1]]
+        length = np.sqrt(2.0) if dr and dc else 1.0
+        w = length * (1.0 + k_cost * (cost[a] + cost[b]))
+        weight[(*a, k)] = np.where(ok, w, np.nan)
+    keep = ~np.isnan(weight)
     indptr = np.zeros(n * n + 1, dtype=np.int32)
-    np.cumsum(np.bincount(s, minlength=n * n), out=indptr[1:])
-    return csr_matrix((weight, d, indptr), shape=(n * n, n * n))
+    np.cumsum(keep.sum(axis=2).ravel(), out=indptr[1:])
+    return csr_matrix((weight[keep], _neighbours(n)[keep], indptr), shape=(n * n, n * n))
 
 
 def blocked_cells(

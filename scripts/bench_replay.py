@@ -9,7 +9,9 @@ and does memory stay flat?
 2. **Throughput**: processed frames per second with detection on every frame (by default at 640
    every ``FULL_EVERY`` frames and at 320 between; ``--full-every 1``: always 640), against a
    baseline pipeline that calls ultralytics' PyTorch predict at 640 on every frame (same run,
-   the whole recording, about 40 s; ``--baseline-frames N``: its first N frames, for both).
+   the whole recording, about 40 s; ``--baseline-frames N``: its first N frames, for both),
+   the two alternated ``--rounds`` times (default 2: a shared machine's speed wanders within a
+   minute, so the ratio is of all rounds' frames per second of all rounds' time).
 3. **Memory**: the sample replayed ``--repeat`` times in one process; peak RSS after each.
 """
 
@@ -120,6 +122,7 @@ def main() -> None:
     p.add_argument("--threads", type=int, help="threads per detector stream (default: policy's)")
     p.add_argument("--streams", type=int, help="detector streams (default: the policy's)")
     p.add_argument("--skip-rerun", action="store_true", help="leave out the run with rerun on")
+    p.add_argument("--rounds", type=int, default=2, help="ours and the baseline alternated")
     args = p.parse_args()
     from hw import cpu_info
 
@@ -173,21 +176,35 @@ def main() -> None:
                 " ms a frame, in its own thread)"
             )
         n = args.baseline_frames
-        if n is None:
-            fast, what = s, "the whole recording"
-        else:
-            fast = replay_recording(
-                [bag], Path(tmp) / "fast", detector, model, progress=False, max_frames=n
-            )
-            what = f"first {n} frames"
+        what = "the whole recording" if n is None else f"first {n} frames"
         baseline = Baseline()
         replay_recording([bag], Path(tmp) / "bw", baseline, model, progress=False, max_frames=4)
-        base = replay_recording(
-            [bag], Path(tmp) / "base", baseline, model, progress=False, max_frames=n
-        )
+        ours: list[dict] = [s] if n is None else []
+        base: list[dict] = []
+        for k in range(max(1, args.rounds)):
+            if len(ours) <= k:
+                ours.append(
+                    replay_recording(
+                        [bag], Path(tmp) / f"o{k}", detector, model, progress=False, max_frames=n
+                    )
+                )
+            base.append(
+                replay_recording(
+                    [bag], Path(tmp) / f"b{k}", baseline, model, progress=False, max_frames=n
+                )
+            )
+            print(
+                f"round {k + 1}: ours {ours[k]['fps']} frames/s, baseline {base[k]['fps']} "
+                f"frames/s: {ours[k]['fps'] / base[k]['fps']:.2f}×"
+            )
+
+        def fps(runs: list[dict]) -> float:  # all rounds' frames over all rounds' time
+            frames = sum(r["frames"]["processed"] for r in runs)
+            return frames / sum(r["frames"]["processed"] / r["fps"] for r in runs)
+
         print(
-            f"{what}: ours {fast['fps']} frames/s, baseline (ultralytics PyTorch "
-            f"predict) {base['fps']} frames/s: {fast['fps'] / base['fps']:.2f}×"
+            f"{what}, {len(base)} rounds: ours {fps(ours):.2f} frames/s, baseline (ultralytics "
+            f"PyTorch predict) {fps(base):.2f} frames/s: {fps(ours) / fps(base):.2f}×"
         )
         peaks = []
         for i in range(0 if args.skip_memory else args.repeat):
