@@ -186,6 +186,8 @@ class CostModel:
                 "PERFORMANCE_HINT": "LATENCY",
                 "INFERENCE_NUM_THREADS": self.threads or 1,
                 "INFERENCE_PRECISION_HINT": "f32",
+                # pinned, every process's one thread went to the same core: two processes
+                # (socialnav sim's workers) ran at half speed (README "Speed")
                 "ENABLE_CPU_PINNING": False,
             }
             compiled = ov.Core().compile_model(model, "CPU", config)
