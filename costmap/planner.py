@@ -73,7 +73,7 @@ def _graph(flat: np.ndarray, blocked: np.ndarray, cfg: PlannerConfig, n: int) ->
             ok &= free[b[0], a[1]] | free[a[0], b[1]]
         length = np.sqrt(2.0) if dr and dc else 1.0
         w = length * (1.0 + k_cost * (cost[a] + cost[b]))
-        weight[(*a, k)] = np.where(ok, w, np.nan)
+        weight[a[0], a[1], k] = np.where(ok, w, np.nan)
     keep = ~np.isnan(weight)
     indptr = np.zeros(n * n + 1, dtype=np.int32)
     np.cumsum(keep.sum(axis=2).ravel(), out=indptr[1:])
