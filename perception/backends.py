@@ -334,8 +334,6 @@ def int8_status(weights: Path | None = None) -> tuple[bool, str]:
     not (no model yet, the gate failed, the CPU runs no INT8)."""
     import json
 
-    from perception.quantize import RECIPE
-
     src = Path(weights) if weights is not None else default_weights()
     record = int8_folder(src) / "calibration.json"
     if not record.is_file():
@@ -345,7 +343,7 @@ def int8_status(weights: Path | None = None) -> tuple[bool, str]:
         gate = doc["gate"]
     except (OSError, ValueError, KeyError) as err:
         return False, f"{record} unreadable ({err})"
-    if doc.get("recipe", 1) != RECIPE:
+    if not _this_recipe(doc):
         return False, f"the INT8 model was made by an older recipe ({record})"
     if not gate.get("passed"):
         return False, f"the INT8 model failed its gate against FP32 ({record})"
@@ -443,12 +441,17 @@ def int8_current(folder: Path) -> bool:
     """Whether ``folder`` holds an INT8 model made by today's recipe (its gate passed or not)."""
     import json
 
-    from perception.quantize import RECIPE
-
     try:
-        return json.loads((folder / "calibration.json").read_text()).get("recipe", 1) == RECIPE
+        return _this_recipe(json.loads((folder / "calibration.json").read_text()))
     except (OSError, ValueError):
         return False
+
+
+def _this_recipe(record: dict[str, Any]) -> bool:
+    """Whether a ``calibration.json`` record was made by today's recipe (recipe 1 wrote none)."""
+    from perception.quantize import RECIPE
+
+    return record.get("recipe", 1) == RECIPE
 
 
 @contextmanager

@@ -207,13 +207,13 @@ def main() -> None:
         shift = k * length_ns if args.continuous else 0
         if k == 0 or not args.continuous:
             t0_wall = time.monotonic()
-        for topic, msgtype, stamp, raw in msgs:
+        for topic, msgtype, recorded, raw in msgs:
             role = by_topic.get(topic)
+            if drop and role in ("rgb", "depth") and drop[0] <= recorded <= drop[1]:
+                continue
+            stamp = recorded + shift  # what it goes out stamped with
             if shift and topic != roles["tf_static"]:
                 raw = _restamp(msgtype, raw, shift, typestore)
-            stamp += shift
-            if drop and role in ("rgb", "depth") and drop[0] <= stamp - shift <= drop[1]:
-                continue
             if args.realtime:
                 due = t0_wall + (stamp - t_bag0) / 1e9 / args.rate
                 time.sleep(max(0.0, due - time.monotonic()))
