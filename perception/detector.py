@@ -5,7 +5,7 @@ Backends are swappable; tests use fakes.
 
 Ultralytics reads its settings from the environment once, when it is first imported (whether it
 is online, may install packages, talks): a program that must not download or install anything
-calls ``offline_ultralytics()`` before anything imports ultralytics (the ``socialnav`` command
+calls ``stay_offline()`` before anything imports ultralytics (the ``socialnav`` command
 does, first thing). This package never changes the environment itself.
 """
 
@@ -28,7 +28,7 @@ __all__ = [
     "Detector",
     "UltralyticsDetector",
     "is_device",
-    "offline_ultralytics",
+    "stay_offline",
     "resolve_device",
 ]
 
@@ -77,17 +77,22 @@ class Detector(Protocol):
     def detect(self, rgb: np.ndarray) -> Detections: ...
 
 
-def offline_ultralytics() -> None:
-    """Keep ultralytics from going online, installing packages or printing its progress.
+def stay_offline() -> None:
+    """Keep ultralytics and OpenVINO from going online, installing packages or printing
+    progress.
 
-    Sets ``YOLO_OFFLINE=1``, ``YOLO_AUTOINSTALL=false`` and ``YOLO_VERBOSE=false`` in
-    ``os.environ`` where they are unset (a value the user set wins). Ultralytics reads them when
-    it is first imported, so call this at the start of a program, before anything imports
-    ultralytics (child processes inherit them); the detectors never call it.
+    Sets ``YOLO_OFFLINE=1``, ``YOLO_AUTOINSTALL=false`` and ``YOLO_VERBOSE=false`` for
+    ultralytics, and ``OPENVINO_TELEMETRY_OPTOUT=1``: ``import openvino`` (through its model
+    converter) and NNCF otherwise start a thread that sends usage events to Google Analytics
+    without asking, on every start of a replay or a live node. Only where unset in
+    ``os.environ`` (a value the user set wins). The libraries read them when first imported, so
+    call this at the start of a program, before anything imports them (child processes inherit
+    them); the detectors never call it.
     """
     os.environ.setdefault("YOLO_OFFLINE", "1")
     os.environ.setdefault("YOLO_AUTOINSTALL", "false")
     os.environ.setdefault("YOLO_VERBOSE", "false")
+    os.environ.setdefault("OPENVINO_TELEMETRY_OPTOUT", "1")
 
 
 def is_device(device: object) -> bool:

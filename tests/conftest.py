@@ -42,9 +42,9 @@ def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item
 def pytest_configure(config: pytest.Config) -> None:
     """Ultralytics' offline settings, as the ``socialnav`` command sets them: before any test
     imports ultralytics, which reads them then."""
-    from perception.detector import offline_ultralytics
+    from perception.detector import stay_offline
 
-    offline_ultralytics()
+    stay_offline()
 
 
 @pytest.fixture(autouse=True, scope="session")

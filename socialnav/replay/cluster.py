@@ -48,9 +48,9 @@ class _Actor:
     """The body of a Ray actor: a ReplayWorker, and the two ways of handing outputs back."""
 
     def __init__(self, cfg: Config, threads: int) -> None:
-        from perception.detector import offline_ultralytics
+        from perception.detector import stay_offline
 
-        offline_ultralytics()  # a worker process of its own: the CLI's settings did not reach it
+        stay_offline()  # a worker process of its own: the CLI's settings did not reach it
         self.worker = ReplayWorker(cfg, cpus=threads)  # the CPUs Ray gave it
 
     def sees(self, marker: str) -> bool:

@@ -1,5 +1,8 @@
+import ast
 import os
 import re
+import subprocess
+import sys
 
 import cv2
 import numpy as np
@@ -12,7 +15,13 @@ from perception.backends import (
     letterbox_params,
     make_backend,
 )
-from perception.detector import Detections, UltralyticsDetector, is_device, resolve_device
+from perception.detector import (
+    Detections,
+    UltralyticsDetector,
+    is_device,
+    resolve_device,
+    stay_offline,
+)
 from perception.errors import DeviceError, WeightsError
 from perception.weights import YOLOV8N_SHA256, default_weights, sha256_of
 from sampleworld.sprites import asset_path
@@ -167,8 +176,34 @@ def test_missing_onnx_runtime_names_the_extra(monkeypatch):
         make_backend("onnx")
 
 
+def _threads_after_import(env: dict[str, str]) -> list[str]:
+    code = (
+        "from perception.detector import stay_offline; stay_offline(); "
+        "import threading, openvino; print([t.name for t in threading.enumerate()])"
+    )
+    out = subprocess.run(
+        [sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True
+    )
+    return ast.literal_eval(out.stdout.strip().splitlines()[-1])
+
+
+def test_stay_offline_keeps_openvino_from_sending_telemetry():
+    env = {k: v for k, v in os.environ.items() if k != "OPENVINO_TELEMETRY_OPTOUT"}
+    assert _threads_after_import(env) == ["MainThread"]
+
+
+def test_stay_offline_keeps_what_the_user_set(monkeypatch):
+    monkeypatch.setenv("OPENVINO_TELEMETRY_OPTOUT", "0")
+    monkeypatch.setenv("YOLO_VERBOSE", "true")
+    monkeypatch.delenv("YOLO_OFFLINE", raising=False)
+    stay_offline()
+    assert os.environ["OPENVINO_TELEMETRY_OPTOUT"] == "0"
+    assert os.environ["YOLO_VERBOSE"] == "true"
+    assert os.environ["YOLO_OFFLINE"] == "1"
+
+
 def test_detectors_leave_the_environment_alone(monkeypatch):
-    for name in ("YOLO_OFFLINE", "YOLO_AUTOINSTALL", "YOLO_VERBOSE"):
+    for name in ("YOLO_OFFLINE", "YOLO_AUTOINSTALL", "YOLO_VERBOSE", "OPENVINO_TELEMETRY_OPTOUT"):
         monkeypatch.delenv(name, raising=False)
     before = dict(os.environ)
     UltralyticsDetector(conf=0.25)
