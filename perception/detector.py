@@ -28,8 +28,8 @@ __all__ = [
     "Detector",
     "UltralyticsDetector",
     "is_device",
-    "stay_offline",
     "resolve_device",
+    "stay_offline",
 ]
 
 PERSON = 0  # COCO class id
