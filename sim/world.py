@@ -53,6 +53,9 @@ ARRIVE = 0.25  # a walker is where it was going within this distance [m]
 # the person served is done at the counter within this distance of its service point [m]: a
 # robot waiting its turn 0.4 m from the point kept one aiming at 0.25 m from ever arriving
 SERVED = 0.6
+# a passer-by or a newcomer to the queue enters only when nobody, the robot included, stands
+# this near where it enters [m] (a newcomer once appeared inside a robot parked there)
+ENTER_CLEAR = 1.5
 RASTER = 0.05  # cell of the walls' distance raster [m]
 
 
@@ -234,8 +237,7 @@ class World:
         # enters; until then it waits there, unseen
         while self.passers and self.passers[0][0] <= self.t:
             _, a, b, speed = self.passers[0]
-            near = [robot_xy, *(p.xy for p in self.people)]
-            if min(float(np.linalg.norm(a - q)) for q in near) < 1.5:
+            if not self._clear(a, robot_xy):
                 break
             self.passers.pop(0)
             self.add("passer-by", a.copy(), target=b.copy(), speed=speed)
@@ -251,6 +253,11 @@ class World:
             self.people.remove(p)
             self.served += p.role == "queue"
 
+    def _clear(self, at: np.ndarray, robot_xy: np.ndarray) -> bool:
+        """Whether nobody, the robot included, stands within ``ENTER_CLEAR`` of ``at``."""
+        near = [robot_xy, *(p.xy for p in self.people)]
+        return min(float(np.linalg.norm(at - q)) for q in near) >= ENTER_CLEAR
+
     def _queue(self, robot_xy: np.ndarray) -> None:
         q = self.queue
         if q is None:
@@ -262,7 +269,8 @@ class World:
             if order and order[0] is not None and not order[0].leaving:
                 order[0].leaving = True
                 order[0].target = q.line[0].copy()
-        if self.t >= self.next_arrival:
+        # a newcomer, like a passer-by, enters once nobody stands where it enters
+        if self.t >= self.next_arrival and self._clear(q.entrance, robot_xy):
             self.next_arrival = self.t + float(self.rng.exponential(q.arrivals))
             self.add("queue", q.entrance.copy(), speed=float(self.rng.uniform(1.0, 1.3)))
         # places in line: behind the one in front, one spacing back, never ahead of the slot

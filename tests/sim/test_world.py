@@ -10,7 +10,7 @@ import pytest
 from calib.records import Scan
 from sim.episode import ROBOT_RADIUS, _in_group, _Robot, proxemic_cost
 from sim.sensing import CameraModel, LaserModel
-from sim.world import SCENARIOS, QueueSpec, make_world
+from sim.world import ENTER_CLEAR, SCENARIOS, QueueSpec, make_world
 
 
 @pytest.mark.parametrize("name", SCENARIOS)
@@ -96,6 +96,21 @@ def test_people_behind_the_robot_in_line_keep_behind_it():
     assert _arcs(w, behind) == pytest.approx(
         [(k + 3.4) * q.spacing for k in range(len(behind))], abs=0.02
     )
+
+
+def test_a_newcomer_waits_until_nobody_stands_where_it_enters():
+    w = make_world("queue-back", 5)
+    w.next_call = math.inf
+    w.next_arrival = 0.0  # due at once
+    robot = w.queue.entrance + np.array([ENTER_CLEAR - 0.1, 0.0])  # the robot parked there
+    before = len(w.people)
+    _settle(w, 5.0, robot)
+    assert len(w.people) == before  # it waits, unseen, as a passer-by does
+    robot = w.queue.entrance + np.array([ENTER_CLEAR + 0.1, 0.0])
+    _settle(w, 0.1, robot)
+    (new,) = w.people[before:]
+    assert new.role == "queue" and new.joined is None
+    assert np.linalg.norm(new.xy - robot) > ENTER_CLEAR
 
 
 def test_camera_sees_the_field_of_view_and_not_behind_a_nearer_person():
