@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import json
 import math
 import os
 import shlex
@@ -240,7 +241,6 @@ def _cmd_sample_bag(args: argparse.Namespace) -> int:
 
 
 def _cmd_quantize(args: argparse.Namespace) -> int:
-    import json
     import shutil
 
     from perception.backends import ensure_int8, int8_current, int8_folder
@@ -308,6 +308,17 @@ def _cmd_sim(args: argparse.Namespace) -> int:
     if args.seed < 0:
         raise UserError(f"--seed must be ≥ 0, got {args.seed}")
     out = Path(args.out)
+    done = [out / n for n in ("summary.json", "episodes.jsonl") if (out / n).exists()]
+    if done and not args.gif and not args.force:
+        try:
+            was = json.loads((out / "summary.json").read_text())["command"]
+            was = f" ({was})"
+        except (OSError, ValueError, KeyError, TypeError):
+            was = ""
+        raise UserError(
+            f"{done[0]} holds an earlier set of episodes{was}; pass --force to replace it, "
+            "or choose another --out"
+        )
     from costmap.model import load_model
 
     # here, not first in each worker: a bad --model is one line before any episode runs
@@ -640,6 +651,9 @@ def _parser() -> argparse.ArgumentParser:
     s.add_argument("--out", default="out/sim", help="output folder (default out/sim)")
     s.add_argument(
         "--gif", metavar="SCENARIO:SEED", help="one episode under each condition, as a GIF"
+    )
+    s.add_argument(
+        "--force", action="store_true", help="replace an earlier set of episodes in --out"
     )
     s.set_defaults(func=_cmd_sim)
 

@@ -141,6 +141,46 @@ def test_command_refuses_bad_input_in_one_line(args, message, tmp_path):
     assert not any(tmp_path.iterdir())
 
 
+def test_command_keeps_an_earlier_set_unless_forced(tmp_path):
+    def sim(*extra):
+        return subprocess.run(
+            [
+                sys.executable,
+                "-m",
+                "socialnav",
+                "sim",
+                "--episodes",
+                "1",
+                "--scenarios",
+                "corridor",
+                "--conditions",
+                "none",
+                "--jobs",
+                "1",
+                "--out",
+                str(tmp_path),
+                *extra,
+            ],
+            capture_output=True,
+            text=True,
+            timeout=300,
+        )
+
+    assert sim().returncode == 0
+    rows = (tmp_path / "episodes.jsonl").read_bytes()
+    again = sim("--seed", "7")
+    assert again.returncode == 2
+    assert again.stderr.strip() == (
+        f"socialnav: error: {tmp_path / 'summary.json'} holds an earlier set of episodes "
+        "(socialnav sim --episodes 1 --scenarios corridor --conditions none --jobs 1 --out "
+        f"{tmp_path}); pass --force to replace it, or choose another --out"
+    )
+    assert (tmp_path / "episodes.jsonl").read_bytes() == rows
+    assert sim("--seed", "7", "--force").returncode == 0
+    (row,) = map(json.loads, (tmp_path / "episodes.jsonl").read_text().splitlines())
+    assert row["seed"] == 7
+
+
 def test_gif_of_one_episode_under_two_conditions(tmp_path):
     from PIL import Image
 
