@@ -262,6 +262,10 @@ class FastPerception:
 
 
 def _in_group(xy: np.ndarray, members: np.ndarray) -> bool:
+    if len(members) >= 2 and (
+        np.any(xy < members.min(axis=0) - 0.3) or np.any(xy > members.max(axis=0) + 0.3)
+    ):
+        return False  # outside the members' box (grown by the pair's 0.3 m): not in the hull
     if len(members) >= 3:
         return bool(inside_convex(xy[None], convex_region(members))[0])
     if len(members) == 2:
