@@ -77,6 +77,7 @@ GOAL_REACHED = 0.35  # [m]
 NEAR = 0.45  # "within 0.45 m of someone": from the robot's footprint to a person's centre [m]
 COLLISION = ROBOT_RADIUS + PERSON_RADIUS - 0.05  # centre distance of a collision [m]
 TAIL_TOLERANCE = 0.3  # a waiting person this far behind the robot in line was cut in on [m]
+PAIR_GAP = 0.3  # between a pair of people talking: within this of the segment joining them [m]
 # move_base social_navigation_layers' proxemic layer (proxemic_layer.cpp defaults)
 PROXEMIC_AMPLITUDE, PROXEMIC_COVARIANCE, PROXEMIC_CUTOFF = 77 / 254, 0.25, 10 / 254
 
@@ -262,15 +263,17 @@ class FastPerception:
 
 
 def _in_group(xy: np.ndarray, members: np.ndarray) -> bool:
+    """Inside the hull of a group of three or more, or within ``PAIR_GAP`` of the segment
+    between a pair."""
     if len(members) >= 2 and (
-        np.any(xy < members.min(axis=0) - 0.3) or np.any(xy > members.max(axis=0) + 0.3)
+        np.any(xy < members.min(axis=0) - PAIR_GAP) or np.any(xy > members.max(axis=0) + PAIR_GAP)
     ):
-        return False  # outside the members' box (grown by the pair's 0.3 m): not in the hull
+        return False  # outside the members' box, grown by PAIR_GAP: neither
     if len(members) >= 3:
         return bool(inside_convex(xy[None], convex_region(members))[0])
     if len(members) == 2:
         d, t = segment_distance(xy[None], members[:1], members[1:])
-        return bool(d[0, 0] < 0.3 and 0.0 < t[0, 0] < 1.0)
+        return bool(d[0, 0] < PAIR_GAP and 0.0 < t[0, 0] < 1.0)
     return False
 
 
