@@ -3,10 +3,10 @@
 A detector takes an RGB image (H, W, 3) uint8 and returns the people in it as ``Detections``.
 Backends are swappable; tests use fakes.
 
-Ultralytics reads its settings from the environment once, when it is first imported (whether it
-is online, may install packages, talks): a program that must not download or install anything
-calls ``stay_offline()`` before anything imports ultralytics (the ``socialnav`` command
-does, first thing). This package never changes the environment itself.
+Ultralytics and OpenVINO read their settings from the environment once, when first imported
+(whether ultralytics is online, may install packages, talks; whether OpenVINO sends telemetry):
+a program that must not go online calls ``stay_offline()`` before anything imports them (the
+``socialnav`` command does, first thing). This package never changes the environment itself.
 """
 
 from __future__ import annotations

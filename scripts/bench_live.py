@@ -63,7 +63,7 @@ def _rss_mib(pid: int) -> float:
 def main() -> None:
     from perception.detector import stay_offline
 
-    stay_offline()  # before anything imports ultralytics
+    stay_offline()  # before anything imports ultralytics or OpenVINO
     ap = argparse.ArgumentParser(description=__doc__)
     mw = ap.add_mutually_exclusive_group(required=True)
     mw.add_argument("--ros1", action="store_true")

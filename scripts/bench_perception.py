@@ -111,7 +111,7 @@ def _make(backend: str, **kw):
 def main() -> None:
     from perception.detector import stay_offline
 
-    stay_offline()  # before anything imports ultralytics
+    stay_offline()  # before anything imports ultralytics or OpenVINO
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--bag", type=Path, help="sample recording (default: the demo's cached one)")
     p.add_argument(

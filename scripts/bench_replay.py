@@ -98,7 +98,7 @@ class Baseline:
 def main() -> None:
     from perception.detector import stay_offline
 
-    stay_offline()  # before anything imports ultralytics
+    stay_offline()  # before anything imports ultralytics or OpenVINO
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--bag", type=Path, help="sample recording (default: the demo's cached one)")
     p.add_argument("--repeat", type=int, default=10, help="replays for the memory check")

@@ -202,7 +202,7 @@ def bench_update(n_people: int = 20, frames: int = 300) -> float:
 def main() -> None:
     from perception.detector import stay_offline
 
-    stay_offline()  # before anything imports ultralytics
+    stay_offline()  # before anything imports ultralytics or OpenVINO
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--bag", type=Path, help="sample recording (default: the demo's cached one)")
     p.add_argument("--replay", type=Path, help="an existing replay output of that recording")

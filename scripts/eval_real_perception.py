@@ -45,7 +45,7 @@ def evaluate(detector, labels: dict, calib) -> list[tuple[str, str, object]]:
 def main() -> None:
     from perception.detector import stay_offline
 
-    stay_offline()  # before anything imports ultralytics
+    stay_offline()  # before anything imports ultralytics or OpenVINO
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--imgsz", nargs="+", type=int, default=[640, 320])
     p.add_argument("--backend", default="auto")

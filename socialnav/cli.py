@@ -778,12 +778,12 @@ def _logging(verbose: bool, quiet: bool) -> None:
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point; returns the exit status (2 for bad input, with one line on stderr).
 
-    Sets ultralytics' offline settings first (``stay_offline``): the command never
-    downloads or installs anything.
+    Sets the offline settings first (``stay_offline``): the command never downloads or
+    installs anything, nor sends OpenVINO's telemetry.
     """
     from perception.detector import stay_offline
 
-    stay_offline()  # before anything imports ultralytics, which reads them then
+    stay_offline()  # before anything imports ultralytics or OpenVINO, which read them then
     _one_line_warnings()
     argv = list(sys.argv[1:] if argv is None else argv)
     ros_args: list[str] = []

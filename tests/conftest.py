@@ -40,8 +40,8 @@ def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item
 
 
 def pytest_configure(config: pytest.Config) -> None:
-    """Ultralytics' offline settings, as the ``socialnav`` command sets them: before any test
-    imports ultralytics, which reads them then."""
+    """The offline settings, as the ``socialnav`` command sets them: before any test imports
+    ultralytics or OpenVINO, which read them then."""
     from perception.detector import stay_offline
 
     stay_offline()

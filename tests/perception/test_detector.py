@@ -188,7 +188,10 @@ def _threads_after_import(env: dict[str, str]) -> list[str]:
 
 
 def test_stay_offline_keeps_openvino_from_sending_telemetry():
-    env = {k: v for k, v in os.environ.items() if k != "OPENVINO_TELEMETRY_OPTOUT"}
+    # OpenVINO's converter sends nothing where it sees a CI job (CI=true, as .ci/run sets it):
+    # without those markers, so that only stay_offline keeps its sender thread from starting
+    hide = {"OPENVINO_TELEMETRY_OPTOUT", "CI", "TF_BUILD", "JENKINS_URL"}
+    env = {k: v for k, v in os.environ.items() if k not in hide}
     assert _threads_after_import(env) == ["MainThread"]
 
 
