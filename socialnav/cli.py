@@ -308,6 +308,8 @@ def _cmd_sim(args: argparse.Namespace) -> int:
     if args.seed < 0:
         raise UserError(f"--seed must be ≥ 0, got {args.seed}")
     out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        raise UserError(f"--out must name a folder, got the file {out}")
     done = [out / n for n in ("summary.json", "episodes.jsonl") if (out / n).exists()]
     if done and not args.gif and not args.force:
         try:

@@ -126,9 +126,13 @@ def test_summary_of_hand_made_rows():
         (["--seed", "-1"], "--seed must be ≥ 0, got -1"),
         (["--model", "nowhere.safetensors"], "nowhere.safetensors"),
         (["--episodes", "0"], "--episodes must be positive"),
+        (["--out", "{tmp}/a file"], "--out must name a folder, got the file {tmp}/a file"),
     ],
 )
 def test_command_refuses_bad_input_in_one_line(args, message, tmp_path):
+    (tmp_path / "a file").write_text("not a folder")
+    args = [a.replace("{tmp}", str(tmp_path)) for a in args]
+    message = message.replace("{tmp}", str(tmp_path))
     r = subprocess.run(
         [sys.executable, "-m", "socialnav", "sim", "--out", str(tmp_path), *args],
         capture_output=True,
@@ -138,7 +142,7 @@ def test_command_refuses_bad_input_in_one_line(args, message, tmp_path):
     assert r.returncode == 2
     assert message in r.stderr
     assert len(r.stderr.strip().splitlines()) == 1
-    assert not any(tmp_path.iterdir())
+    assert [p.name for p in tmp_path.iterdir()] == ["a file"]
 
 
 def test_command_keeps_an_earlier_set_unless_forced(tmp_path):
