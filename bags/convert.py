@@ -63,8 +63,10 @@ def _raw(msg: Any, dtype: npt.DTypeLike, channels: int) -> np.ndarray:
     if data.size < h * step:
         msg_ = f"data has {data.size} bytes, expected {h * step} ({h} rows × step {step})"
         raise DecodeError(msg_)
-    rows = data[: h * step].reshape(h, step)[:, : w * channels * item]
     dt = np.dtype(dtype).newbyteorder(">" if getattr(msg, "is_bigendian", 0) else "<")
+    if step == w * channels * item and dt.isnative:  # no padding, native order: one copy
+        return data[: h * step].view(dt).reshape(h, w, channels).copy()
+    rows = data[: h * step].reshape(h, step)[:, : w * channels * item]
     # one copy: contiguous rows in the message's byte order, then native order in place of it
     pixels = np.ascontiguousarray(rows).view(dt).reshape(h, w, channels)
     return np.array(pixels, dtype=np.dtype(dtype).newbyteorder("="))
@@ -90,7 +92,8 @@ def depth_to_array(msg: Any) -> np.ndarray:
     enc = str(msg.encoding).upper()
     if enc in ("16UC1", "MONO16"):
         mm = _raw(msg, np.uint16, 1)[..., 0]
-        out = mm.astype(np.float32) / 1000.0
+        out = mm.astype(np.float32)
+        out /= 1000.0
         out[mm == 0] = np.nan
         return out
     if enc == "32FC1":

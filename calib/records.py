@@ -126,6 +126,9 @@ class PersonObservation:
                 msg = f"{name}: not finite: {a.tolist()}"
                 raise CalibError(msg)
             object.__setattr__(self, name, a)
-        if not np.allclose(self.cov, self.cov.T) or np.any(np.linalg.eigvalsh(self.cov) <= 0):
+        (a, b), (c, d) = self.cov.tolist()
+        # symmetric as np.allclose has it, and positive definite (both eigenvalues > 0:
+        # a > 0 and a positive determinant), in scalars: an observation per box and frame
+        if abs(b - c) > 1e-8 + 1e-5 * abs(c) or not (a > 0 and a * d - b * c > 0):
             msg = f"cov: not symmetric positive definite: {self.cov.tolist()}"
             raise CalibError(msg)

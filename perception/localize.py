@@ -16,6 +16,7 @@
 
 from __future__ import annotations
 
+import math
 from collections import Counter
 from dataclasses import dataclass, replace
 
@@ -74,11 +75,35 @@ def _region(box: np.ndarray, shape: tuple[int, int], cfg: LocalizeConfig) -> tup
     h, w = shape
     x1, y1, x2, y2 = (float(v) for v in box)
     bw, bh = x2 - x1, y2 - y1
-    c0 = int(np.clip(np.floor(x1 + cfg.region_x[0] * bw), 0, w))
-    c1 = int(np.clip(np.ceil(x1 + cfg.region_x[1] * bw), 0, w))
-    r0 = int(np.clip(np.floor(y1 + cfg.region_y[0] * bh), 0, h))
-    r1 = int(np.clip(np.ceil(y1 + cfg.region_y[1] * bh), 0, h))
+    c0 = min(max(math.floor(x1 + cfg.region_x[0] * bw), 0), w)
+    c1 = min(max(math.ceil(x1 + cfg.region_x[1] * bw), 0), w)
+    r0 = min(max(math.floor(y1 + cfg.region_y[0] * bh), 0), h)
+    r1 = min(max(math.ceil(y1 + cfg.region_y[1] * bh), 0), h)
     return r0, r1, c0, c1
+
+
+def percentile(values: np.ndarray, q: float) -> float:
+    """``np.percentile(values, q)`` of a 1-D array without NaN, to the bit (its linear method),
+    at a tenth of its overhead: localisation takes two order statistics of every box."""
+    n = len(values)
+    at = (n - 1) * (q / 100)
+    lo = math.floor(at)
+    hi = min(lo + 1, n - 1)
+    part = np.partition(values, (lo, hi))
+    a, b = float(part[lo]), float(part[hi])
+    t = at - lo
+    diff = b - a
+    return b - diff * (1 - t) if t >= 0.5 else a + diff * t
+
+
+def median(values: np.ndarray) -> float:
+    """``np.median(values)`` of a non-empty 1-D array without NaN, to the bit."""
+    n = len(values)
+    mid = n // 2
+    if n % 2:
+        return float(np.partition(values, mid)[mid])
+    part = np.partition(values, (mid - 1, mid))
+    return (float(part[mid - 1]) + float(part[mid])) / 2
 
 
 def box_depth(
@@ -99,7 +124,7 @@ def box_depth(
     w = depth.shape[1]
     cut = bool(box[0] <= 1 or box[2] >= w - 1)  # part of the person is outside the image
     r0, r1, c0, c1 = _region(box, depth.shape, replace(cfg, region_x=(0.0, 1.0)) if cut else cfg)
-    patch = np.asarray(depth[r0:r1, c0:c1], dtype=np.float64)
+    patch = depth[r0:r1, c0:c1]
     valid = np.isfinite(patch) & (patch > 0)
     for ox1, oy1, ox2, oy2 in np.asarray(occluders if occluders is not None else []).reshape(-1, 4):
         rr = slice(max(int(np.floor(oy1)) - r0, 0), max(int(np.ceil(oy2)) - r0, 0))
@@ -107,8 +132,8 @@ def box_depth(
         valid[rr, cc] = False
     if np.count_nonzero(valid) < cfg.min_valid:
         return None
-    d = patch[valid]
-    p = np.percentile(d, cfg.cut_percentile if cut else cfg.percentile)
+    d = patch[valid].astype(np.float64)
+    p = percentile(d, cfg.cut_percentile if cut else cfg.percentile)
     fg = (d >= p - cfg.band[0]) & (d <= p + cfg.band[1])
     if np.count_nonzero(fg) < cfg.min_valid:
         return None
@@ -116,9 +141,9 @@ def box_depth(
     u = 0.5 * (x1 + x2)  # the box is centred on the person; the region is its torso
     if cut:  # the box is not centred on a person cut by the border: use where they are
         cols = np.nonzero(valid)[1][fg]
-        u = float(np.median(cols)) + c0
+        u = median(cols.astype(np.float64)) + c0
     v = y1 + 0.5 * (cfg.region_y[0] + cfg.region_y[1]) * (y2 - y1)
-    return float(np.median(d[fg])), (u, v)
+    return median(d[fg]), (u, v)
 
 
 def _occluders(box: np.ndarray, others: np.ndarray, cfg: LocalizeConfig) -> np.ndarray:
@@ -163,11 +188,14 @@ def localize(
         world_from_optical: camera pose at ``stamp_ns``.
         boxes: (n, 4) person boxes (x1, y1, x2, y2) [px]; scores (n,).
     """
-    out: list[PersonObservation] = []
     rejected: Counter[str] = Counter()
     boxes = np.asarray(boxes, dtype=np.float64).reshape(-1, 4)
-    for i, (box, score) in enumerate(zip(boxes, np.asarray(scores).reshape(-1))):
-        front = _occluders(box, np.delete(boxes, i, axis=0), cfg)
+    scores = np.asarray(scores).reshape(-1)
+    kept: list[int] = []
+    uvz: list[tuple[float, float, float]] = []
+    others = np.arange(len(boxes))
+    for i, box in enumerate(boxes):
+        front = _occluders(box, boxes[others != i], cfg)
         found = box_depth(depth, box, cfg, front)
         if found is None:
             rejected[TOO_FEW_DEPTH] += 1
@@ -176,15 +204,27 @@ def localize(
         if not cfg.min_depth <= z <= cfg.max_depth:
             rejected[OUT_OF_RANGE] += 1
             continue
-        uvz = np.array([u, v, z])
-        xy = _floor_xy(camera, world_from_optical, uvz[None], cfg.body_radius)[0]
-        # numerical Jacobian of the floor position w.r.t. (u, v, z)
-        steps = np.array([1.0, 1.0, 0.01])
-        probes = np.vstack([uvz + np.diag(steps), uvz - np.diag(steps)])
-        moved = _floor_xy(camera, world_from_optical, probes, cfg.body_radius)
-        J = ((moved[:3] - moved[3:]) / (2 * steps[:, None])).T
-        s_px = cfg.pixel_sigma + cfg.box_sigma * float(box[2] - box[0])
-        S = np.diag([s_px**2, s_px**2, float(depth_sigma(z)) ** 2])
-        cov = J @ S @ J.T + np.eye(2) * cfg.body_sigma**2
-        out.append(PersonObservation(stamp_ns, xy, cov, float(score), np.asarray(box, float)))
+        kept.append(i)
+        uvz.append((u, v, z))
+    if not kept:
+        return [], rejected
+    # every box's floor position and its numerical Jacobian w.r.t. (u, v, z), in one batch
+    at = np.array(uvz)
+    steps = np.array([1.0, 1.0, 0.01])
+    probes = np.concatenate(
+        [at[:, None], at[:, None] + np.diag(steps), at[:, None] - np.diag(steps)], 1
+    )
+    moved = _floor_xy(camera, world_from_optical, probes.reshape(-1, 3), cfg.body_radius)
+    moved = moved.reshape(len(kept), 7, 2)
+    J = ((moved[:, 1:4] - moved[:, 4:7]) / (2 * steps[:, None])).transpose(0, 2, 1)  # (n, 2, 3)
+    widths = boxes[kept, 2] - boxes[kept, 0]
+    s_px = cfg.pixel_sigma + cfg.box_sigma * widths
+    S = np.zeros((len(kept), 3, 3))
+    S[:, 0, 0] = S[:, 1, 1] = s_px**2
+    S[:, 2, 2] = depth_sigma(at[:, 2]) ** 2
+    covs = J @ S @ J.transpose(0, 2, 1) + np.eye(2) * cfg.body_sigma**2
+    out = [
+        PersonObservation(stamp_ns, moved[k, 0], covs[k], float(scores[i]), boxes[i])
+        for k, i in enumerate(kept)
+    ]
     return out, rejected

@@ -126,6 +126,26 @@ def test_observation_record_validates_shapes():
         PersonObservation(0, np.zeros(3), np.eye(2))
     with pytest.raises(CalibError, match="positive definite"):
         PersonObservation(0, np.zeros(2), np.zeros((2, 2)))
+    with pytest.raises(CalibError, match="symmetric"):
+        PersonObservation(0, np.zeros(2), np.array([[1.0, 0.1], [0.0, 1.0]]))
+    with pytest.raises(CalibError, match="positive definite"):  # eigenvalues 3 and −1
+        PersonObservation(0, np.zeros(2), np.array([[1.0, 2.0], [2.0, 1.0]]))
+    # symmetric within np.allclose's tolerance, both eigenvalues positive: accepted
+    PersonObservation(0, np.zeros(2), np.array([[1.0, 0.5], [0.5 + 1e-9, 1.0]]))
+
+
+def test_order_statistics_are_numpys_to_the_bit():
+    from perception.localize import median, percentile
+
+    assert percentile(np.array([5.0, 1.0, 4.0, 2.0, 3.0]), 20) == pytest.approx(1.8)
+    assert median(np.array([4.0, 1.0, 3.0, 2.0])) == 2.5
+    rng = np.random.default_rng(7)
+    for n in [1, 2, 3, 4, 5, 20, 21, 99, 100, 513]:
+        for _ in range(20):
+            d = rng.uniform(0.4, 8.0, n) if n % 2 else rng.integers(400, 900, n) / 100.0
+            for q in (5.0, 20.0, 50.0, 97.5):
+                assert percentile(d, q) == np.percentile(d, q)
+            assert median(d) == np.median(d)
 
 
 def test_person_partly_behind_a_nearer_one_gets_their_own_depth():
