@@ -43,25 +43,33 @@ class PlannerConfig:
     cost_weight: float = NAVFN_COST_WEIGHT
 
 
-#: The 8 steps (row, col) in the order of their cells' flat indices: a canonical CSR matrix's
-#: row holds a cell's neighbours in this order.
+#: The 8 steps (row, col) in the order of their cells' flat indices: a cell's row of the graph
+#: holds its neighbours in this order.
 _STEPS = tuple((dr, dc) for dr in (-1, 0, 1) for dc in (-1, 0, 1) if (dr, dc) != (0, 0))
 
 
 @lru_cache(maxsize=4)
-def _neighbours(size: int) -> np.ndarray:
-    """(size, size, 8) int32: each cell's neighbour's flat index per step of ``_STEPS``."""
+def _slots(size: int) -> tuple[np.ndarray, np.ndarray]:
+    """The step graph's fixed structure: 8 entries per cell, one per step of ``_STEPS`` (a
+    step out of the grid leads to the cell itself); its CSR ``indices`` and ``indptr``."""
     idx = np.arange(size * size, dtype=np.int32).reshape(size, size)
-    return np.stack([idx + dr * size + dc for dr, dc in _STEPS], axis=-1)
+    rows, cols = np.divmod(idx, size)
+    nb = np.empty((size, size, 8), dtype=np.int32)
+    for k, (dr, dc) in enumerate(_STEPS):
+        out = (rows + dr < 0) | (rows + dr >= size) | (cols + dc < 0) | (cols + dc >= size)
+        nb[..., k] = np.where(out, idx, idx + dr * size + dc)
+    return nb.ravel(), np.arange(0, 8 * size * size + 1, 8, dtype=np.int32)
 
 
 def _graph(flat: np.ndarray, blocked: np.ndarray, cfg: PlannerConfig, n: int) -> csr_matrix:
-    """The step graph of a flattened (n·n,) cost grid without its ``blocked`` cells, built as
-    CSR directly: per step direction on whole-grid slices (no gathers), entries in the order
-    of a canonical CSR matrix (by cell, then by neighbour index)."""
+    """The step graph of a flattened (n·n,) cost grid: every cell's 8 steps at fixed places
+    (``_slots``), a step into or out of a ``blocked`` cell, out of the grid or cutting a
+    corner weighing infinity, which Dijkstra never takes. Weights are computed per step
+    direction on whole-grid slices; with the structure fixed, nothing is gathered or removed
+    (half the time of building the graph of the free steps only, the same paths)."""
     cost, k_cost = flat.reshape(n, n), cfg.cost_weight * 0.5
     free = ~blocked.reshape(n, n)
-    weight = np.full((n, n, 8), np.nan)
+    weight = np.full((n, n, 8), np.inf)
     for k, (dr, dc) in enumerate(_STEPS):
         a = (slice(max(0, -dr), n - max(0, dr)), slice(max(0, -dc), n - max(0, dc)))
         b = (
@@ -73,11 +81,9 @@ def _graph(flat: np.ndarray, blocked: np.ndarray, cfg: PlannerConfig, n: int) ->
             ok &= free[b[0], a[1]] | free[a[0], b[1]]
         length = np.sqrt(2.0) if dr and dc else 1.0
         w = length * (1.0 + k_cost * (cost[a] + cost[b]))
-        weight[a[0], a[1], k] = np.where(ok, w, np.nan)
-    keep = ~np.isnan(weight)
-    indptr = np.zeros(n * n + 1, dtype=np.int32)
-    np.cumsum(keep.sum(axis=2).ravel(), out=indptr[1:])
-    return csr_matrix((weight[keep], _neighbours(n)[keep], indptr), shape=(n * n, n * n))
+        weight[a[0], a[1], k] = np.where(ok, w, np.inf)
+    indices, indptr = _slots(n)
+    return csr_matrix((weight.ravel(), indices, indptr), shape=(n * n, n * n))
 
 
 def blocked_cells(

@@ -82,6 +82,10 @@ PAIR_GAP = 0.3  # between a pair of people talking: within this of the segment j
 PROXEMIC_AMPLITUDE, PROXEMIC_COVARIANCE, PROXEMIC_CUTOFF = 77 / 254, 0.25, 10 / 254
 
 _CELLS = GRID.cell_to_world(*np.divmod(np.arange(GRID.size * GRID.size), GRID.size))
+#: The grid's cell centres along x (its columns) and y (its rows) [m].
+_XS, _YS = _CELLS[: GRID.size, 0], _CELLS[:: GRID.size, 1]
+#: The robot's footprint in the grid (it is always at the centre).
+_FOOT = (_CELLS**2).sum(axis=1).reshape(GRID.size, GRID.size) < ROBOT_RADIUS**2
 
 
 @dataclass
@@ -127,9 +131,7 @@ def _obstacles(
     robot_xy: np.ndarray, world: World, people: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:
     """Walls (grown by the robot's radius) and people (discs of ``INFLATION``) in the grid."""
-    walls = (world.wall_distance(_CELLS + robot_xy) < ROBOT_RADIUS + 0.05).reshape(
-        GRID.size, GRID.size
-    )
+    walls = world.wall_distance_lattice(_XS + robot_xy[0], _YS + robot_xy[1]) < ROBOT_RADIUS + 0.05
     blocked = np.zeros_like(walls)
     near = people[np.linalg.norm(people - robot_xy, axis=1) < 10.0] - robot_xy
     if len(near):
@@ -156,7 +158,7 @@ def _plan_path(
     start = GRID.world_to_cell(np.zeros((1, 2)))
     goal = GRID.world_to_cell(g[None])
     # the robot's footprint is free (as Nav2 clears it): it cannot stand in an obstacle
-    foot = (_CELLS**2).sum(axis=1).reshape(walls.shape) < ROBOT_RADIUS**2
+    foot = _FOOT
     obstacles = (walls | people) & ~foot
     social = np.where(foot, 0.0, cost)
     cells = plan(

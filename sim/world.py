@@ -153,19 +153,10 @@ class World:
 
     def wall_distance(self, pts: np.ndarray) -> np.ndarray:
         """Distance from points (n, 2) to the nearest wall, read off a 5 cm raster of the floor
-        made on first use (the walls do not move); far outside it, the exact distance."""
+        made on first use (the walls do not move); beyond the raster's margin, 1 m."""
         if len(self.walls) == 0:
             return np.full(len(pts), np.inf)
-        if self._raster is None:
-            lo = self.walls.reshape(-1, 2).min(0) - 1.0
-            hi = self.walls.reshape(-1, 2).max(0) + 1.0
-            xs = np.arange(lo[0], hi[0], RASTER)
-            ys = np.arange(lo[1], hi[1], RASTER)
-            gx, gy = np.meshgrid(xs, ys)
-            cells = np.column_stack([gx.ravel(), gy.ravel()])
-            d, _ = segment_distance(cells, self.walls[:, 0], self.walls[:, 1])
-            self._raster = (lo, d.min(axis=1).reshape(gx.shape))
-        lo, raster = self._raster
+        lo, raster = self._wall_raster()
         ij = np.floor((pts - lo) / RASTER + 0.5).astype(int)
         inside = (
             (ij[:, 0] >= 0)
@@ -176,6 +167,32 @@ class World:
         out = np.full(len(pts), 1.0)  # beyond the raster's margin: a metre or more
         out[inside] = raster[ij[inside, 1], ij[inside, 0]]
         return out
+
+    def wall_distance_lattice(self, xs: np.ndarray, ys: np.ndarray) -> np.ndarray:
+        """``wall_distance`` at every point (x, y) of ``xs`` × ``ys``, as (len(ys), len(xs)):
+        the same values, with the raster's indices found per column and per row (the planner
+        asks for a grid's 14,400 cells five times a second)."""
+        if len(self.walls) == 0:
+            return np.full((len(ys), len(xs)), np.inf)
+        lo, raster = self._wall_raster()
+        i = np.floor((np.asarray(xs, dtype=np.float64) - lo[0]) / RASTER + 0.5).astype(int)
+        j = np.floor((np.asarray(ys, dtype=np.float64) - lo[1]) / RASTER + 0.5).astype(int)
+        ok_i = (i >= 0) & (i < raster.shape[1])
+        ok_j = (j >= 0) & (j < raster.shape[0])
+        out = raster[np.clip(j, 0, raster.shape[0] - 1)][:, np.clip(i, 0, raster.shape[1] - 1)]
+        return np.where(ok_j[:, None] & ok_i[None, :], out, 1.0)
+
+    def _wall_raster(self) -> tuple[np.ndarray, np.ndarray]:
+        if self._raster is None:
+            lo = self.walls.reshape(-1, 2).min(0) - 1.0
+            hi = self.walls.reshape(-1, 2).max(0) + 1.0
+            xs = np.arange(lo[0], hi[0], RASTER)
+            ys = np.arange(lo[1], hi[1], RASTER)
+            gx, gy = np.meshgrid(xs, ys)
+            cells = np.column_stack([gx.ravel(), gy.ravel()])
+            d, _ = segment_distance(cells, self.walls[:, 0], self.walls[:, 1])
+            self._raster = (lo, d.min(axis=1).reshape(gx.shape))
+        return self._raster
 
     # --- the people -----------------------------------------------------------------------
 

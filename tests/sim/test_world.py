@@ -190,3 +190,19 @@ def test_collision_monitor_stops_for_someone_in_front_only():
     assert not robot.blocked_ahead(np.array([[gap + 0.05, 0.0]]))
     assert not robot.blocked_ahead(np.array([[0.5, 0.6]]))  # beside, passing
     assert not robot.blocked_ahead(np.array([[-0.5, 0.0]]))  # behind
+
+
+@pytest.mark.parametrize("name", SCENARIOS)
+def test_the_planners_wall_lattice_is_the_pointwise_distance(name):
+    from sim.episode import _CELLS, _XS, _YS
+
+    world = make_world(name, 4)
+    lo = world.walls.reshape(-1, 2).min(0)
+    hi = world.walls.reshape(-1, 2).max(0)
+    rng = np.random.default_rng(1)
+    # inside the walls, and far enough out that part of the grid leaves the wall raster
+    for xy in [*rng.uniform(lo, hi, (5, 2)), hi + 8.0, lo - 9.5]:
+        lattice = world.wall_distance_lattice(_XS + xy[0], _YS + xy[1])
+        pointwise = world.wall_distance(_CELLS + xy).reshape(lattice.shape)
+        np.testing.assert_array_equal(lattice, pointwise)
+    assert np.isin(1.0, world.wall_distance_lattice(_XS + hi[0] + 8.0, _YS))  # beyond: 1 m
