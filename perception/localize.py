@@ -146,16 +146,18 @@ def box_depth(
     return median(d[fg]), (u, v)
 
 
-def _occluders(box: np.ndarray, others: np.ndarray, cfg: LocalizeConfig) -> np.ndarray:
-    """The boxes of people standing in front of ``box``: their feet are lower in the image
-    (nearer on the floor). A box with the same sides and top is a second, longer box of the
-    same person (NMS keeps both when their IoU is low), not someone in front."""
-    front = others[others[:, 3] > box[3] + cfg.occluder_margin]
-    h = box[3] - box[1]
-    overlap = np.minimum(front[:, 2], box[2]) - np.maximum(front[:, 0], box[0])
-    span = np.maximum(front[:, 2], box[2]) - np.minimum(front[:, 0], box[0])
-    same = (overlap >= cfg.duplicate_iou * span) & (np.abs(front[:, 1] - box[1]) <= 0.1 * h)
-    return front[~same]
+def _occluders(boxes: np.ndarray, cfg: LocalizeConfig) -> np.ndarray:
+    """(n, n) bool: ``[i, j]`` when box j's person stands in front of box i's: their feet are
+    lower in the image (nearer on the floor). A box with the same sides and top is a second,
+    longer box of the same person (NMS keeps both when their IoU is low), not someone in
+    front."""
+    box, front = boxes[:, None], boxes[None, :]
+    lower = front[..., 3] > box[..., 3] + cfg.occluder_margin
+    h = box[..., 3] - box[..., 1]
+    overlap = np.minimum(front[..., 2], box[..., 2]) - np.maximum(front[..., 0], box[..., 0])
+    span = np.maximum(front[..., 2], box[..., 2]) - np.minimum(front[..., 0], box[..., 0])
+    same = (overlap >= cfg.duplicate_iou * span) & (np.abs(front[..., 1] - box[..., 1]) <= 0.1 * h)
+    return lower & ~same
 
 
 def _floor_xy(
@@ -193,10 +195,9 @@ def localize(
     scores = np.asarray(scores).reshape(-1)
     kept: list[int] = []
     uvz: list[tuple[float, float, float]] = []
-    others = np.arange(len(boxes))
+    in_front = _occluders(boxes, cfg)  # a box is never lower than itself: not its own
     for i, box in enumerate(boxes):
-        front = _occluders(box, boxes[others != i], cfg)
-        found = box_depth(depth, box, cfg, front)
+        found = box_depth(depth, box, cfg, boxes[in_front[i]])
         if found is None:
             rejected[TOO_FEW_DEPTH] += 1
             continue
