@@ -38,6 +38,7 @@ import numpy as np
 from costmap.geometry import convex_region, inside_convex, segment_distance
 from costmap.grid import GRID, rasterize
 from costmap.planner import plan
+from perception.laser import fuse, laser_people
 from sim.sensing import CameraModel, LaserModel
 from sim.world import PERSON_RADIUS, World, make_world
 from tracking.tracker import Track
@@ -244,14 +245,19 @@ class FastPerception:
     """The camera model's detections and the laser's scans through the tracker."""
 
     def __init__(
-        self, seed: int, camera: CameraModel = CameraModel(), laser: LaserModel = LaserModel()
+        self,
+        seed: int,
+        camera: CameraModel = CameraModel(),
+        laser: LaserModel = LaserModel(),
+        *,
+        legs: bool = True,
     ) -> None:
         from tracking.tracker import Tracker
 
         # the sensors' noise is drawn apart from the world's own randomness: the same seed
         # gives the same world whatever the condition senses
         self.rng = np.random.default_rng([seed, 7919])
-        self.camera, self.laser = camera, laser
+        self.camera, self.laser, self.legs = camera, laser, legs
         self.tracker = Tracker()
 
     def sense(
@@ -261,6 +267,8 @@ class FastPerception:
         head = (pose[0], pose[1], pose[2] + pan)
         obs = self.camera.observe(people, head, stamp_ns, self.rng)
         scan, tf = self.laser.scan(people, world.walls, pose, stamp_ns, self.rng)
+        if self.legs:  # the people beside it, whom the camera does not see
+            obs = fuse(obs, laser_people(scan, tf))
         return self.tracker.update(stamp_ns, obs, scan, tf)
 
 

@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 
@@ -95,11 +96,16 @@ class QueueSpec:
     arrivals: float  # mean seconds between newcomers
     entrance: np.ndarray  # where newcomers come from
 
-    def at(self, s: float | np.ndarray) -> np.ndarray:
-        """Point(s) at arc length ``s`` along the line (beyond its end: straight on)."""
+    @cached_property
+    def _segments(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The line's segments, their lengths and the arc length at each vertex."""
         seg = np.diff(self.line, axis=0)
         lengths = np.linalg.norm(seg, axis=1)
-        cum = np.concatenate([[0.0], np.cumsum(lengths)])
+        return seg, lengths, np.concatenate([[0.0], np.cumsum(lengths)])
+
+    def at(self, s: float | np.ndarray) -> np.ndarray:
+        """Point(s) at arc length ``s`` along the line (beyond its end: straight on)."""
+        seg, lengths, cum = self._segments
         s = np.atleast_1d(np.asarray(s, dtype=np.float64))
         k = np.clip(np.searchsorted(cum, s, side="right") - 1, 0, len(seg) - 1)
         u = seg[k] / lengths[k, None]
@@ -109,7 +115,7 @@ class QueueSpec:
         """Distance of points (n, 2) from the line, and their arc length along it."""
         return polyline_nearest(np.asarray(xy, dtype=np.float64).reshape(-1, 2), self.long_line)
 
-    @property
+    @cached_property
     def long_line(self) -> np.ndarray:
         """The line run on 30 m beyond its last vertex (the approach behind any tail)."""
         u = self.line[-1] - self.line[-2]
@@ -365,13 +371,11 @@ def _repulsion(
 def _wall_force(xy: np.ndarray, walls: np.ndarray) -> np.ndarray:
     if len(walls) == 0:
         return np.zeros(2)
-    d, _ = segment_distance(xy[None], walls[:, 0], walls[:, 1])
-    d = d[0]
+    d, u = segment_distance(xy[None], walls[:, 0], walls[:, 1])
+    d, u = d[0], u[0]
     # the nearest point of each wall, to push away from
     a, b = walls[:, 0], walls[:, 1]
-    ab = b - a
-    u = np.clip(((xy - a) * ab).sum(1) / np.maximum((ab * ab).sum(1), 1e-12), 0, 1)
-    near = a + u[:, None] * ab
+    near = a + u[:, None] * (b - a)
     n = xy - near
     n /= np.maximum(np.linalg.norm(n, axis=1), 1e-6)[:, None]
     mag = WALL_A * np.exp((PERSON_RADIUS - d) / WALL_B)

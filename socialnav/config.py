@@ -52,6 +52,7 @@ from bags.frames import ROLES, SyncConfig
 from bags.reader import PROFILES, TopicMap
 from perception.backends import PRECISIONS
 from perception.detector import DEVICES, is_device
+from perception.laser import LaserPeopleConfig
 from perception.localize import LocalizeConfig
 from socialnav.errors import SocialnavError
 from tracking.tracker import TrackerConfig
@@ -73,7 +74,8 @@ class ConfigError(SocialnavError, ValueError):
 @dataclass(frozen=True)
 class Config:
     """Everything the pipeline, the replay and the live nodes are told (see the module
-    docstring for the meaning of each field; ``localize`` and ``tracker`` are set in code)."""
+    docstring for the meaning of each field; ``localize``, ``tracker`` and ``laser_people`` are
+    set in code)."""
 
     profile: str = "auto"
     topics: dict[str, str] = field(default_factory=dict)
@@ -100,6 +102,9 @@ class Config:
     rerun_depth: str = "reduced"
     localize: LocalizeConfig = LocalizeConfig()
     tracker: TrackerConfig = TrackerConfig()
+    #: People from the laser too (``perception.laser``), beside the camera's; off until checked
+    #: on recordings with furniture (chair legs look like people): the simulation turns it on.
+    laser_people: LaserPeopleConfig | None = None
 
     @property
     def sync(self) -> SyncConfig:

@@ -37,6 +37,7 @@ from calib.transform import Transform
 from costmap.grid import GRID, SocialCostmap, rasterize
 from costmap.model import CostModel
 from perception.detector import Detections, Detector
+from perception.laser import fuse, laser_people
 from perception.localize import localize
 from socialnav.config import Config
 from socialnav.errors import SocialnavError
@@ -267,6 +268,9 @@ class FrameProcessor:
                 cfg.localize,
             )
         self.rejected.update(why)
+        if cfg.laser_people is not None and frame.scan is not None and scan_pose is not None:
+            with stages("localise"):  # the people beside the robot, out of the camera's view
+                obs = fuse(obs, laser_people(frame.scan, scan_pose, cfg.laser_people))
         with stages("track"):
             try:
                 tracks = self.tracker.update(

@@ -23,6 +23,7 @@ from bags.frames import Goal, SensorFrame
 from calib.records import RgbdFrame
 from calib.tf import TfBuffer
 from calib.transform import Transform
+from perception.laser import LaserPeopleConfig
 from sim.episode import PIPELINE, Episode, run_episode
 from sim.world import World, make_world
 from socialnav.config import Config
@@ -164,7 +165,9 @@ def run_pipeline_episode(
 ) -> tuple[Episode, PipelinePerception]:
     """One episode under ``ours-pipeline``; its recording in ``out`` (when given)."""
     world = make_world(scenario, seed)
-    perception = PipelinePerception(world, seed, runtime.detector, runtime.model, sprites, out)
+    perception = PipelinePerception(
+        world, seed, runtime.detector, runtime.model, sprites, out, SIM_CONFIG
+    )
     try:
         ep = run_episode(
             scenario, seed, PIPELINE, runtime.model, record=record, perception=perception
@@ -173,6 +176,10 @@ def run_pipeline_episode(
         perception.close()
     return ep, perception
 
+
+#: The pipeline as the simulation runs it: people from the laser as well as the camera (its
+#: world has walls and people only, no furniture to take for legs; ``perception.laser``).
+SIM_CONFIG = Config(laser_people=LaserPeopleConfig())
 
 _WORKER: dict[str, Any] = {}
 

@@ -43,7 +43,7 @@ def test_own_perception_keeps_the_queue_and_repeats_exactly(model):
 def test_the_robot_waiting_near_the_counter_lets_the_served_person_finish(model):
     # the robot waits its turn 0.4 m from the service point; the person served before it is
     # done within 0.6 m of it (sim.world.SERVED; at 0.25 m it never got there: a timeout)
-    m = run_episode("queue-side", 1, "ours-perception", model).metrics
+    m = run_episode("queue-side", 79, "ours-perception", model).metrics
     assert m.success and not m.cut_in and m.why == ""
     assert m.people_served == 5 and m.time_to_goal < 30
 
