@@ -479,6 +479,15 @@ def _pipeline_options(p: argparse.ArgumentParser, live: bool = False) -> None:
         "≈0.7 MB/s in all) or in full on every frame (full, ≈5 MB/s)",
     )
     p.add_argument(
+        "--laser-people",
+        dest="laser_people",
+        action="store_true",
+        default=None,
+        help="people from the base laser too, where the camera sees no one (off by default: "
+        "chair and table legs look like people's; the simulation's episodes need it to replay "
+        "to the same maps)",
+    )
+    p.add_argument(
         "--pair-tolerance-ms",
         "--pair-tolerance",
         dest="pair_tolerance_ms",

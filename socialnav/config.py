@@ -35,6 +35,8 @@ Params file keys (all optional)::
     rerun: live.rrd                  # a rerun recording (replay: or a folder), or a viewer's
                                      # address: rerun+http://HOST:9876/proxy
     rerun_depth: reduced             # reduced (1/4 resolution, every 2nd frame) or full
+    laser_people: false              # people from the base laser too, where the camera sees
+                                     # no one (perception.laser; off: chair legs look like legs)
 
 A colour or depth topic ending in ``/compressed`` or ``/compressedDepth`` is read as
 sensor_msgs/CompressedImage.
@@ -74,8 +76,8 @@ class ConfigError(SocialnavError, ValueError):
 @dataclass(frozen=True)
 class Config:
     """Everything the pipeline, the replay and the live nodes are told (see the module
-    docstring for the meaning of each field; ``localize``, ``tracker`` and ``laser_people`` are
-    set in code)."""
+    docstring for the meaning of each field; ``localize``, ``tracker`` and ``laser`` are set in
+    code)."""
 
     profile: str = "auto"
     topics: dict[str, str] = field(default_factory=dict)
@@ -102,9 +104,8 @@ class Config:
     rerun_depth: str = "reduced"
     localize: LocalizeConfig = LocalizeConfig()
     tracker: TrackerConfig = TrackerConfig()
-    #: People from the laser too (``perception.laser``), beside the camera's; off until checked
-    #: on recordings with furniture (chair legs look like people): the simulation turns it on.
-    laser_people: LaserPeopleConfig | None = None
+    laser_people: bool = False
+    laser: LaserPeopleConfig = LaserPeopleConfig()
 
     @property
     def sync(self) -> SyncConfig:
@@ -208,6 +209,12 @@ def _size(v: Any, bad: Callable[[str], ConfigError]) -> int:
     return v
 
 
+def _flag(v: Any, bad: Callable[[str], ConfigError]) -> bool:
+    if not isinstance(v, bool):
+        raise bad(f"true or false, not {v!r}")
+    return v
+
+
 def _count(v: Any, bad: Callable[[str], ConfigError]) -> int:
     if isinstance(v, bool) or not isinstance(v, int) or v < 1:
         raise bad(f"an integer ≥ 1, not {v!r}")
@@ -277,6 +284,7 @@ _CHECKS: dict[str, Callable[[Any, Callable[[str], ConfigError]], Any]] = {
     "people_topic": _topic,
     "rerun": _file(False),
     "rerun_depth": _choice(("reduced", "full")),
+    "laser_people": _flag,
 }
 
 #: The option names (params file keys, ROS parameters; flags with ``-`` for ``_``).

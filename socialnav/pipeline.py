@@ -268,9 +268,9 @@ class FrameProcessor:
                 cfg.localize,
             )
         self.rejected.update(why)
-        if cfg.laser_people is not None and frame.scan is not None and scan_pose is not None:
+        if cfg.laser_people and frame.scan is not None and scan_pose is not None:
             with stages("localise"):  # the people beside the robot, out of the camera's view
-                obs = fuse(obs, laser_people(frame.scan, scan_pose, cfg.laser_people))
+                obs = fuse(obs, laser_people(frame.scan, scan_pose, cfg.laser))
         with stages("track"):
             try:
                 tracks = self.tracker.update(

@@ -23,7 +23,6 @@ from bags.frames import Goal, SensorFrame
 from calib.records import RgbdFrame
 from calib.tf import TfBuffer
 from calib.transform import Transform
-from perception.laser import LaserPeopleConfig
 from sim.episode import PIPELINE, Episode, run_episode
 from sim.world import World, make_world
 from socialnav.config import Config
@@ -178,8 +177,9 @@ def run_pipeline_episode(
 
 
 #: The pipeline as the simulation runs it: people from the laser as well as the camera (its
-#: world has walls and people only, no furniture to take for legs; ``perception.laser``).
-SIM_CONFIG = Config(laser_people=LaserPeopleConfig())
+#: world has walls and people only, no furniture to take for legs; ``perception.laser``). A
+#: recorded episode replays to the same maps with ``socialnav replay --laser-people``.
+SIM_CONFIG = Config(laser_people=True)
 
 _WORKER: dict[str, Any] = {}
 

@@ -182,3 +182,20 @@ def test_a_lifecycle_node_on_ros1_is_one_line(capsys):
         "socialnav: error: a lifecycle (managed) node is ROS 2's: leave --lifecycle out with "
         "--ros1\n"
     )
+
+
+def test_people_from_the_laser_are_asked_for_by_flag_or_key(tmp_path):
+    from socialnav.cli import _config, _parser
+    from socialnav.config import Config, ConfigError, read_config
+
+    assert Config().laser_people is False  # off: chair legs look like people's
+    assert Config.from_mapping({"laser_people": True}, "test").laser_people is True
+    with pytest.raises(ConfigError, match="test: laser_people: true or false, not 'yes'"):
+        Config.from_mapping({"laser_people": "yes"}, "test")
+    params = tmp_path / "p.yaml"
+    params.write_text("laser_people: true\n")
+    assert read_config(params).laser_people is True
+    parser = _parser()
+    args = parser.parse_args(["replay", "x.bag", "--out", "o", "--laser-people"])
+    assert _config(args).laser_people is True
+    assert _config(parser.parse_args(["replay", "x.bag", "--out", "o"])).laser_people is False

@@ -38,6 +38,7 @@ def test_pipeline_episode_keeps_the_queue_and_replays_cell_for_cell(runtime, spr
         tmp_path / "out",
         runtime.detector,
         runtime.model,
+        Config(laser_people=True),  # as the simulation runs the pipeline (SIM_CONFIG)
         progress=False,
         sink=replayed.append,
     )
