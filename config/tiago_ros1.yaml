@@ -20,5 +20,6 @@ imgsz: 640
 fast_imgsz: 320
 full_every: 4
 conf: 0.25
+laser_people: false                       # people from the base laser too: off, chair legs look like legs
 costmap_topic: /social_costmap            # = map_topic in config/move_base_social_costmap.yaml
 people_topic: /social_costmap/people
