@@ -13,14 +13,14 @@ from __future__ import annotations
 
 import shutil
 from collections.abc import Sequence
-from dataclasses import asdict
+from dataclasses import asdict, replace
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from bags.frames import Goal, SensorFrame
-from calib.records import RgbdFrame
+from calib.records import RgbdFrame, Scan
 from calib.tf import TfBuffer
 from calib.transform import Transform
 from sim.episode import PIPELINE, Episode, run_episode
@@ -121,7 +121,9 @@ class PipelinePerception:
         for parent, child, tr in dynamic:
             self.tf.set_transform(parent, child, ns, tr)
         rgb, z = view.sensor_frame(ns, self.rng)
-        scan = view.scan(ns, self.rng)
+        # as a LaserScan message carries it (angles and limits in float32): the replay reads
+        # the same, and the people it finds in it are where the loop found them
+        scan = _as_sent(view.scan(ns, self.rng))
         if self._writer is not None:
             f, p = self._f, self._profile
             optical = view.frames.optical
@@ -180,6 +182,22 @@ def run_pipeline_episode(
 #: world has walls and people only, no furniture to take for legs; ``perception.laser``). A
 #: recorded episode replays to the same maps with ``socialnav replay --laser-people``.
 SIM_CONFIG = Config(laser_people=True)
+
+
+def _as_sent(scan: Scan) -> Scan:
+    """``scan`` with the fields a ``sensor_msgs/LaserScan`` holds in float32 rounded to it."""
+
+    def f32(v: float) -> float:
+        return float(np.float32(v))
+
+    return replace(
+        scan,
+        angle_min=f32(scan.angle_min),
+        angle_increment=f32(scan.angle_increment),
+        range_min=f32(scan.range_min),
+        range_max=f32(scan.range_max),
+    )
+
 
 _WORKER: dict[str, Any] = {}
 
