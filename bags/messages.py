@@ -156,12 +156,14 @@ class MessageFactory:
         )
 
     def pose(self, tr: Transform) -> Any:
-        p = tr.translation
+        return self._position(tr.translation, self._quat(tr.quat))
+
+    def _position(self, p: np.ndarray, orientation: Any) -> Any:
         return self._t["geometry_msgs/msg/Pose"](
             position=self._t["geometry_msgs/msg/Point"](
                 x=float(p[0]), y=float(p[1]), z=float(p[2])
             ),
-            orientation=self._quat(tr.quat),
+            orientation=orientation,
         )
 
     def tf(self, items: list[tuple[str, str, int, Transform]]) -> Any:
@@ -210,7 +212,10 @@ class MessageFactory:
         pts = pts.reshape(len(pts), -1) if pts.size else np.zeros((0, 3))
         if pts.shape[1] == 2:
             pts = np.column_stack([pts, np.zeros(len(pts))])
-        poses = [self.pose(Transform(np.eye(3), p)) for p in pts]
+        # unrotated: the identity quaternion, without a transform per person (a transform's
+        # checks were most of writing the people: 0.5 ms a person on a Zen 1 EPYC)
+        unrotated = self._quat(np.array([0.0, 0.0, 0.0, 1.0]))
+        poses = [self._position(p, unrotated) for p in pts]
         return self._t["geometry_msgs/msg/PoseArray"](header=self.header(ns, frame_id), poses=poses)
 
     def occupancy_grid(

@@ -89,6 +89,10 @@ def slerp(q0: np.ndarray, q1: np.ndarray, t: float) -> np.ndarray:
     return (np.sin((1 - t) * theta) * q0 + np.sin(t * theta) * q1) / np.sin(theta)
 
 
+_EYE = np.eye(3)
+_TOLERANCE = 1e-6 + 1e-5 * _EYE  # np.allclose's atol + rtol·|I|
+
+
 @dataclass(frozen=True)
 class Transform:
     """A rigid transform: ``p_parent = rotation @ p_child + translation``.
@@ -110,10 +114,12 @@ class Transform:
         if t.shape != (3,):
             msg = f"translation: expected shape (3,), got {t.shape}"
             raise CalibError(msg)
-        if not (np.all(np.isfinite(R)) and np.all(np.isfinite(t))):
+        if not (np.isfinite(R).all() and np.isfinite(t).all()):
             msg = "transform has non-finite values"
             raise CalibError(msg)
-        if not np.allclose(R @ R.T, np.eye(3), atol=1e-6) or np.linalg.det(R) < 0:
+        # np.allclose(R @ R.T, I, atol=1e-6) without its overhead (a fifth of the time; it was
+        # most of building a transform): |R·Rᵀ − I| ≤ 1e-6 + 1e-5·|I|
+        if (np.abs(R @ R.T - _EYE) > _TOLERANCE).any() or np.linalg.det(R) < 0:
             msg = "rotation is not a proper rotation matrix (R·Rᵀ ≠ I or det < 0)"
             raise CalibError(msg)
         object.__setattr__(self, "rotation", R)

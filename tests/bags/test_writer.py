@@ -29,6 +29,11 @@ def test_output_bag_round_trip_with_rosbags(tmp_path):
     assert grids[0].info.width == 120 and grids[0].data[:3].tolist() == [0, 50, 100]
     people = [m for t, m in msgs if t == PEOPLE_TOPIC]
     assert [(p.position.x, p.position.y) for p in people[0].poses] == [(1.0, 2.0), (3.0, 4.0)]
+    q = [
+        (p.orientation.x, p.orientation.y, p.orientation.z, p.orientation.w)
+        for p in people[0].poses
+    ]
+    assert q == [(0.0, 0.0, 0.0, 1.0)] * 2  # unrotated
 
 
 def test_output_bag_read_by_independent_mcap_reader(tmp_path):

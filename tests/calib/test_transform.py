@@ -64,6 +64,28 @@ def test_validation_messages():
         Transform(np.eye(2), np.zeros(3))
     with pytest.raises(CalibError, match="not a proper rotation"):
         Transform(np.diag([1.0, 1.0, -1.0]), np.zeros(3))
+    with pytest.raises(CalibError, match="not a proper rotation"):
+        Transform(np.diag([-1.0, -1.0, -1.0]), np.zeros(3))  # orthogonal, det −1
+
+
+def test_rotation_tolerance_is_allclose_atol_1e6():
+    # np.allclose(R·Rᵀ, I, atol=1e-6): |R·Rᵀ − I| ≤ 1e-6 + 1e-5·|I| (rtol on the diagonal)
+    def rot(diag: float, off: float) -> np.ndarray:
+        return np.array([[diag, off, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]])
+
+    # (1 + 5e-6)² − 1 ≈ 1.0e-5 ≤ 1.1e-5 on the diagonal: kept
+    Transform(rot(1 + 5e-6, 0.0), np.zeros(3))
+    # (1 + 6e-6)² − 1 ≈ 1.2e-5 > 1.1e-5: refused
+    with pytest.raises(CalibError, match="not a proper rotation"):
+        Transform(rot(1 + 6e-6, 0.0), np.zeros(3))
+    # off the diagonal only atol: R·Rᵀ has 2e-6 at (0, 1) and (1, 0) > 1e-6, refused
+    with pytest.raises(CalibError, match="not a proper rotation"):
+        Transform(np.array([[1.0, 2e-6, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]), np.zeros(3))
+    # 0.9e-6 there: kept (and its diagonal grew by 8.1e-13)
+    Transform(np.array([[1.0, 0.9e-6, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]), np.zeros(3))
+
+
+def test_quaternion_errors():
     with pytest.raises(CalibError, match="zero or non-finite norm"):
         quat_to_matrix([0, 0, 0, 0])
     with pytest.raises(CalibError, match=r"translation: expected 3 finite values, got \[1.0, nan"):
