@@ -13,6 +13,9 @@ and does memory stay flat?
    the two alternated ``--rounds`` times (default 2: a shared machine's speed wanders within a
    minute, so the ratio is of all rounds' frames per second of all rounds' time).
 3. **Memory**: the sample replayed ``--repeat`` times in one process; peak RSS after each.
+4. ``--cached-detections``: the sample replayed once more with the detector's answers of the
+   first replay given back at once, in the same threads: what the rest of the pipeline costs
+   (decoding, localisation, tracking, the network, the writers) and its CPU time a frame.
 """
 
 from __future__ import annotations
@@ -83,6 +86,26 @@ def queue_joining(
     return out | {f"fails: {k}": v for k, v in reasons.items()}
 
 
+class Cached:
+    """The detector's answers of a replay, given back by frame index (``detect_at``) at once:
+    the pipeline without the detector's cost, on the same schedule and threads."""
+
+    def __init__(self, detector) -> None:
+        self.answers = {}
+        at = getattr(detector, "detect_at", None)
+        self._detect = at if at is not None else lambda rgb, index: detector.detect(rgb)
+        for name in ("precision", "concurrent", "streams"):
+            if hasattr(detector, name):
+                setattr(self, name, getattr(detector, name))
+
+    def record(self, rgb, index: int):
+        self.answers[index] = det = self._detect(rgb, index)
+        return det
+
+    def detect_at(self, rgb, index: int):
+        return self.answers[index]
+
+
 class Baseline:
     """The naive pipeline's detector: ultralytics' PyTorch predict on every frame."""
 
@@ -123,6 +146,11 @@ def main() -> None:
     p.add_argument("--streams", type=int, help="detector streams (default: the policy's)")
     p.add_argument("--skip-rerun", action="store_true", help="leave out the run with rerun on")
     p.add_argument("--rounds", type=int, default=2, help="ours and the baseline alternated")
+    p.add_argument(
+        "--cached-detections",
+        action="store_true",
+        help="also the pipeline without the detector: its answers cached from the first replay",
+    )
     args = p.parse_args()
     from hw import cpu_info
 
@@ -146,9 +174,16 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         # compiled for each image size on its first frame: not counted
         replay_recording([bag], Path(tmp) / "warm", detector, model, progress=False, max_frames=8)
-        s = replay_recording(
-            [bag], Path(tmp) / "r0", detector, model, progress=False, sink=results.append
-        )
+        cached = Cached(detector) if args.cached_detections else None
+        if cached is not None:  # recorded in the counted replay itself: its cost is small
+            detector.detect_at = cached.record
+        try:
+            s = replay_recording(
+                [bag], Path(tmp) / "r0", detector, model, progress=False, sink=results.append
+            )
+        finally:
+            if cached is not None:
+                del detector.detect_at
         print(
             f"pipeline ({type(detector).__name__}): {s['fps']} frames/s, per frame [ms]: "
             + ", ".join(
@@ -159,6 +194,14 @@ def main() -> None:
         for k, v in queue_joining(bag, results, world, args.match).items():
             print(f"{k}: {v}")
         del results
+        if cached is not None:
+            cpu0 = time.process_time()
+            c = replay_recording([bag], Path(tmp) / "c", cached, model, progress=False)
+            cpu = (time.process_time() - cpu0) / c["frames"]["processed"]
+            print(
+                f"the pipeline without the detector (its answers cached): {c['fps']} frames/s, "
+                f"{1000 * cpu:.1f} ms of CPU a frame (all threads)"
+            )
         if not args.skip_rerun:
             from socialnav.viz.rerun_sink import RerunSink
 
