@@ -17,7 +17,7 @@ observation only where the camera saw no one within ``fuse_radius``: the camera'
 the better ones where it sees.
 
 Chair and table legs look like people to this test; the social map would then route round
-them. ``people_from_laser`` is off by default in replay and live (``Config.laser_people``) until
+them. It is off by default in replay and live (``Config.laser_people``, ``--laser-people``) until
 it is checked on recordings with furniture; the closed-loop simulation (walls and people only)
 uses it (README "Closed loop").
 """

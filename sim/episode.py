@@ -242,7 +242,9 @@ class Perception(Protocol):
 
 
 class FastPerception:
-    """The camera model's detections and the laser's scans through the tracker."""
+    """The camera model's detections and the laser's scans through the tracker; with
+    ``laser_people`` (``perception.laser``) the people the laser finds where the camera saw
+    no one as well (off: the camera's people only)."""
 
     def __init__(
         self,
@@ -250,14 +252,14 @@ class FastPerception:
         camera: CameraModel = CameraModel(),
         laser: LaserModel = LaserModel(),
         *,
-        legs: bool = True,
+        laser_people: bool = True,
     ) -> None:
         from tracking.tracker import Tracker
 
         # the sensors' noise is drawn apart from the world's own randomness: the same seed
         # gives the same world whatever the condition senses
         self.rng = np.random.default_rng([seed, 7919])
-        self.camera, self.laser, self.legs = camera, laser, legs
+        self.camera, self.laser, self.laser_people = camera, laser, laser_people
         self.tracker = Tracker()
 
     def sense(
@@ -267,7 +269,7 @@ class FastPerception:
         head = (pose[0], pose[1], pose[2] + pan)
         obs = self.camera.observe(people, head, stamp_ns, self.rng)
         scan, tf = self.laser.scan(people, world.walls, pose, stamp_ns, self.rng)
-        if self.legs:  # the people beside it, whom the camera does not see
+        if self.laser_people:  # the people beside it, whom the camera does not see
             obs = fuse(obs, laser_people(scan, tf))
         return self.tracker.update(stamp_ns, obs, scan, tf)
 
