@@ -19,6 +19,7 @@ device: cpu                               # cpu, cuda, cuda:N, auto (cuda when t
 imgsz: 640
 fast_imgsz: 320
 full_every: 4
+full_band: true                           # the full size on the far people's rows only (odom's floor at z = 0)
 conf: 0.25
 laser_people: false                       # people from the base laser too: off, chair legs look like legs
 costmap_topic: /social_costmap            # = map_topic in config/move_base_social_costmap.yaml

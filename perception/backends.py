@@ -23,6 +23,8 @@ from typing import Any
 
 import numpy as np
 
+from calib.camera import CameraModel
+from calib.transform import Transform
 from perception.detector import (
     PERSON,
     Detections,
@@ -169,7 +171,7 @@ class ExportedDetector:
             self.path = self._export(src, progress)
             self.model_file = next(self.path.glob("*.xml")) if backend == "openvino" else self.path
         self.streams = streams
-        self._compiled: dict[tuple[int, int], Any] = {}
+        self._compiled: dict[int, Any] = {}  # by input width
         self._local = threading.local()  # a thread's own infer requests (OpenVINO)
         self._lock = threading.Lock()
         if backend == "onnx":
@@ -210,26 +212,32 @@ class ExportedDetector:
     concurrent = True
 
     def _runner(self, shape: tuple[int, int]) -> Callable[[np.ndarray], np.ndarray]:
-        """The network for inputs of ``shape`` (h, w): OpenVINO compiled for it (once, for all
-        threads; an infer request per thread), or ONNX."""
+        """The network for inputs of ``shape`` (h, w): OpenVINO compiled for inputs ``w`` wide
+        and up to ``imgsz`` high (once, for all threads; an infer request per thread), or ONNX.
+
+        One compiled model serves every height of a width: the full size's band of rows
+        (``AlternatingDetector``) changes height with the camera's tilt, and each new height
+        costs about 50 ms once instead of a compilation's 0.8 s (the outputs are the same to
+        the bit as a model compiled for the one shape; Zen 1 EPYC, INT8)."""
         if self.backend == "onnx":
             name = self._session.get_inputs()[0].name
             return lambda img: self._session.run(None, {name: network_input(img)})[0]
         runs = self._local.__dict__.setdefault("runs", {})
-        run = runs.get(shape)
+        width = shape[1]
+        run = runs.get(width)
         if run is not None:
             return run
         with self._lock:
-            compiled = self._compiled.get(shape)
+            compiled = self._compiled.get(width)
             if compiled is None:
                 import openvino as ov
 
                 core = ov.Core()
                 model = core.read_model(self.model_file)
-                model.reshape([1, 3, *shape])
+                model.reshape([1, 3, ov.Dimension(1, max(self.imgsz, shape[0])), width])
                 model = _takes_images(model)
                 config = openvino_config(self.threads, self.streams)
-                compiled = self._compiled[shape] = core.compile_model(model, "CPU", config)
+                compiled = self._compiled[width] = core.compile_model(model, "CPU", config)
             request, out = compiled.create_infer_request(), compiled.outputs[0]
         with _FIRST_ARRAY:
             # OpenVINO's bindings set up numpy on their first array, and two threads doing that
@@ -237,7 +245,7 @@ class ExportedDetector:
             # other the lock waiting for the flag): two detector threads hung on their first
             # frames. The first array is made here, one thread at a time.
             request.get_input_tensor().data  # noqa: B018
-        run = runs[shape] = lambda img: request.infer({0: img[None]})[out]
+        run = runs[width] = lambda img: request.infer({0: img[None]})[out]
         return run
 
     def letterbox(
@@ -379,20 +387,39 @@ class AlternatingDetector:
 
     The small size finds near people at a fraction of the cost; the full size, now and then,
     finds the far ones, whom the tracker carries in between: the fast passes say that they
-    reach only ``fast_reach`` metres (``Detections.reach``).
+    reach only ``fast_reach`` metres (``Detections.reach``). Given the camera's view
+    (``detect_at``'s ``view``), the full pass after the first looks only at the rows where
+    people beyond ``fast_reach`` can stand (``perception.band.far_rows``; on the sample 256 of
+    480 rows, 0.55 of the whole image's time) and says that it finds people from
+    ``fast_reach`` on (``Detections.near``): the near ones are the fast passes'.
 
     Args:
         full, fast: the detectors.
         every: the full one runs on every ``every``-th frame.
         fast_reach: range [m] within which ``fast`` finds people reliably (at 320 px, 100 %
             recall within 6 m on the sample recording: scripts/bench_perception.py).
+        band: whether the full pass takes the far people's rows only when the view is known.
+        far: the farthest person the band is for [m] (depth beyond ``LocalizeConfig.
+            max_depth``, 8 m, is not localised).
+        band_share: a band taller than this share of the image: the whole image instead.
     """
 
-    def __init__(self, full: Detector, fast: Detector, every: int, fast_reach: float = 6.0) -> None:
+    def __init__(
+        self,
+        full: Detector,
+        fast: Detector,
+        every: int,
+        fast_reach: float = 6.0,
+        *,
+        band: bool = True,
+        far: float = 9.0,
+        band_share: float = 0.75,
+    ) -> None:
         if every < 1:
             msg = f"the full image size must come every N ≥ 1 frames, not {every}"
             raise DetectorOptionError(msg)
         self.full, self.fast, self.every, self.fast_reach = full, fast, every, fast_reach
+        self.band, self.far, self.band_share = band, far, band_share
         self.precision = getattr(full, "precision", "fp32")
         self.concurrent = getattr(full, "concurrent", False) and getattr(fast, "concurrent", False)
         self.streams = min(getattr(full, "streams", 1), getattr(fast, "streams", 1))
@@ -403,13 +430,47 @@ class AlternatingDetector:
         k, self._count = self._count, self._count + 1
         return self.detect_at(rgb, k)
 
-    def detect_at(self, rgb: np.ndarray, index: int) -> Detections:
+    def detect_at(
+        self, rgb: np.ndarray, index: int, view: tuple[CameraModel, Transform] | None = None
+    ) -> Detections:
         """Image ``index`` of a stream (from 0), whatever order the calls come in: threads that
-        detect frames at once keep the schedule of one that takes them in turn."""
-        if index % self.every == 0:
+        detect frames at once keep the schedule of one that takes them in turn. ``view``: the
+        camera and its optical frame in a world frame whose floor is z = 0."""
+        if index % self.every:
+            det = self.fast.detect(rgb)
+            return Detections(det.boxes, det.scores, min(det.reach, self.fast_reach))
+        # the first frame of a stream looks at the whole image: no one is tracked yet, and no
+        # fast frame came before it (a one-frame recording would find no near person)
+        rows = self.rows(np.shape(rgb)[0], view) if index else None
+        if rows is None:
             return self.full.detect(rgb)
-        det = self.fast.detect(rgb)
-        return Detections(det.boxes, det.scores, min(det.reach, self.fast_reach))
+        top, bottom = rows
+        if bottom <= top:  # no far person can be in view
+            return Detections(np.zeros((0, 4)), np.zeros(0), near=self.fast_reach)
+        det = self.full.detect(rgb[top:bottom])
+        boxes = det.boxes + np.array([0, top, 0, top], np.float32)
+        # a box cut by the band's edge is a near person's (the fast passes find them)
+        keep = (top == 0) | (boxes[:, 1] > top + 1)
+        keep &= (bottom == np.shape(rgb)[0]) | (boxes[:, 3] < bottom - 1)
+        return Detections(boxes[keep], det.scores[keep], det.reach, self.fast_reach)
+
+    def rows(
+        self, height: int, view: tuple[CameraModel, Transform] | None
+    ) -> tuple[int, int] | None:
+        """The rows ``[top, bottom)`` the full pass looks at in an image of ``height`` rows;
+        None for the whole image (no band, no view, no fast frames to find the near people, or a
+        band nearly as tall)."""
+        if not self.band or view is None or self.every == 1:
+            return None
+        from perception.band import far_rows
+
+        camera, pose = view
+        if camera.height != height:
+            return None  # the camera model is not this image's: no band to trust
+        top, bottom = far_rows(camera, pose, self.fast_reach, max(self.far, self.fast_reach))
+        if bottom - top > self.band_share * height:
+            return None
+        return top, bottom
 
 
 #: Detector precisions: ``auto`` takes INT8 where OpenVINO runs INT8 on this CPU and the INT8
@@ -542,6 +603,7 @@ def make_backend(
     threads: int | None = None,
     streams: int = 1,
     calibration: Calibration | None = None,
+    full_band: bool = True,
 ) -> Detector:
     """A detector: ``pytorch``, ``openvino``, ``onnx``, or ``auto`` (the fastest installed for
     ``device``); with ``fast_imgsz`` and ``full_every`` > 1, an ``AlternatingDetector`` that runs
@@ -556,6 +618,8 @@ def make_backend(
         threads: OpenVINO's inference threads (None: every core), per stream.
         streams: OpenVINO streams: images detected at once by as many threads.
         calibration: images to quantize on when the INT8 model is not cached yet.
+        full_band: alternating, the full size looks at the far people's rows only
+            (``AlternatingDetector``'s ``band``).
 
     Raises:
         ValueError: an unknown backend, device or precision name.
@@ -583,7 +647,7 @@ def make_backend(
                 streams=streams,
             )
 
-        return AlternatingDetector(one(imgsz), one(fast_imgsz), full_every)
+        return AlternatingDetector(one(imgsz), one(fast_imgsz), full_every, band=full_band)
     if backend == "pytorch":
         return UltralyticsDetector(weights, conf=conf, imgsz=imgsz, device=device)
     return ExportedDetector(

@@ -48,11 +48,14 @@ class Detections:
         scores: (n,) float32 confidences in [0, 1].
         reach: range from the camera [m] within which this pass finds people reliably (a pass
             at a small image size misses far people: the tracker does not count them missed).
+        near: range [m] from which on it does (a full-size pass on the far people's rows
+            only, ``perception.band``, leaves the near ones to the small passes).
     """
 
     boxes: np.ndarray
     scores: np.ndarray
     reach: float = float("inf")
+    near: float = 0.0
 
     def __post_init__(self) -> None:
         boxes = np.asarray(self.boxes, dtype=np.float32).reshape(-1, 4)

@@ -3,10 +3,13 @@
     .venv/bin/python scripts/bench_perception.py [--bag DIR] [--backend pytorch openvino]
                                                  [--imgsz 640 320] [--every 1] [--alternate 4]
 
-For each backend and image size: recall of the people fully in view within 6 m, floor-position
-error (median, 90th percentile), frames without ghosts (an observation > 0.5 m from every true
-person), and the median time of detection + localisation per frame; with ``--alternate N`` also
-the replay's detector (the first size every N frames, the second between). Then the boxes of the
+For each backend and image size: recall of the people fully in view within 6 m (and within what
+the pass claims to find: the alternating detector's full size, on the far people's rows only,
+claims none within 6 m, ``Detections.near``), floor-position error (median, 90th percentile),
+frames without ghosts (an observation > 0.5 m from every true person), and the median time of
+detection + localisation per frame; with ``--alternate N`` also the replay's detector (the first
+size every N frames, the second between) and how many far people (6–9 m) its full size finds on
+the far people's rows only (as in a replay) and on the whole image. Then the boxes of the
 exported backends against PyTorch's (IoU of boxes with score ≥ 0.5) on ultralytics' sample
 images and on recording frames.
 """
@@ -30,6 +33,7 @@ from sampleworld.world import SampleWorld, read_ground_truth
 from socialnav.demo import sample_recording
 
 MAX_RANGE = 6.0  # people fully in view (SampleWorld.fully_in_view) within 6 m count for recall
+FAR = (6.0, 9.0)  # the far people of the full size's band of rows [m]
 GHOST = 0.5
 
 
@@ -55,13 +59,15 @@ def evaluate(bag: Path, detector, every: int, world: SampleWorld) -> dict[str, f
                 continue
             ns = f.rgbd.stamp_ns
             pose = rec.tf.lookup("odom", f.rgbd.camera.frame_id, ns)
+            at = getattr(detector, "detect_at", None)  # the replay's schedule, with the view
             t0 = time.perf_counter()
-            det = detector.detect(f.rgbd.rgb)
+            det = at(f.rgbd.rgb, k, (f.rgbd.camera, pose)) if at else detector.detect(f.rgbd.rgb)
             obs, _ = localize(ns, f.rgbd.depth, f.rgbd.camera, pose, det.boxes, det.scores)
             times.append(time.perf_counter() - t0)
             gt = truth[ns][:, :2]
             cam_xy = pose.translation[:2]
-            want = in_view(world, ns) & (np.linalg.norm(gt - cam_xy, axis=1) <= MAX_RANGE)
+            dist = np.linalg.norm(gt - cam_xy, axis=1)  # within what this pass claims to find
+            want = in_view(world, ns) & (dist <= min(MAX_RANGE, det.reach)) & (dist >= det.near)
             frames += 1
             xy = np.array([o.xy for o in obs]).reshape(-1, 2)
             d = np.linalg.norm(xy[:, None] - gt[None], axis=2)
@@ -85,6 +91,52 @@ def evaluate(bag: Path, detector, every: int, world: SampleWorld) -> dict[str, f
         "detect+localise median ms": 1000.0 * float(np.median(times[3:])),
         "_times": times[3:],
     }
+
+
+def far_people(bag: Path, detector, world: SampleWorld, every: int) -> None:
+    """The far people (fully in view, ``FAR`` metres away) that an alternating detector's full
+    size finds on the whole image and on the band of rows it looks at in a replay
+    (``perception.band``): found, and the floor error of those found."""
+    truth = read_ground_truth(bag)
+    found = {"whole image": [0, 0, []], "far rows only": [0, 0, []]}
+    rows = frames = 0
+    with Recording([bag]) as rec:
+        for k, f in enumerate(rec.frames()):
+            if k % every:
+                continue
+            ns = f.rgbd.stamp_ns
+            pose = rec.tf.lookup("odom", f.rgbd.camera.frame_id, ns)
+            gt = truth[ns][:, :2]
+            dist = np.linalg.norm(gt - pose.translation[:2], axis=1)
+            want = np.nonzero(in_view(world, ns) & (dist >= FAR[0]) & (dist <= FAR[1]))[0]
+            view = (f.rgbd.camera, pose)
+            top, bottom = detector.rows(f.rgbd.rgb.shape[0], view) or (0, f.rgbd.rgb.shape[0])
+            rows += bottom - top
+            frames += 1
+            for name, det in (
+                ("whole image", detector.full.detect(f.rgbd.rgb)),
+                ("far rows only", detector.detect_at(f.rgbd.rgb, detector.every, view)),
+            ):
+                obs, _ = localize(ns, f.rgbd.depth, f.rgbd.camera, pose, det.boxes, det.scores)
+                xy = np.array([o.xy for o in obs]).reshape(-1, 2)
+                tally = found[name]
+                tally[1] += len(want)
+                if len(want) and len(xy):
+                    cost = np.linalg.norm(xy[:, None] - gt[want][None], axis=2)
+                    r, c = linear_sum_assignment(cost)
+                    ok = cost[r, c] <= GHOST
+                    tally[0] += int(ok.sum())
+                    tally[2] += cost[r, c][ok].tolist()
+    print(
+        f"  far people ({FAR[0]:g}–{FAR[1]:g} m) by the full size, on {rows / frames:.0f} rows "
+        "a frame on average:"
+    )
+    for name, (n, total, errors) in found.items():
+        e = np.array(errors) if errors else np.array([np.nan])
+        print(
+            f"    {name:13}: {n}/{total} ({100 * n / max(total, 1):.1f} %), floor error median "
+            f"{np.median(e):.3f} m, p90 {np.percentile(e, 90):.3f} m"
+        )
 
 
 def compare_boxes(reference, other, images: list[np.ndarray]) -> float:
@@ -159,6 +211,8 @@ def main() -> None:
             name = f"{full}/{fast}:{args.alternate}"
             print(f"{backend:9} {name:5}  " + "  ".join(f"{v:14.3f}" for v in res.values()))
             print(f"  (alternating: mean detect+localise {mean:.1f} ms per frame)")
+            if det.band:
+                far_people(bag, det, world, args.every)
     images = [
         cv2.cvtColor(cv2.imread(str(asset_path(n))), cv2.COLOR_BGR2RGB)
         for n in ("bus.jpg", "zidane.jpg")

@@ -93,16 +93,16 @@ class Cached:
     def __init__(self, detector) -> None:
         self.answers = {}
         at = getattr(detector, "detect_at", None)
-        self._detect = at if at is not None else lambda rgb, index: detector.detect(rgb)
+        self._detect = at if at is not None else lambda rgb, index, view: detector.detect(rgb)
         for name in ("precision", "concurrent", "streams"):
             if hasattr(detector, name):
                 setattr(self, name, getattr(detector, name))
 
-    def record(self, rgb, index: int):
-        self.answers[index] = det = self._detect(rgb, index)
+    def record(self, rgb, index: int, view=None):
+        self.answers[index] = det = self._detect(rgb, index, view)
         return det
 
-    def detect_at(self, rgb, index: int):
+    def detect_at(self, rgb, index: int, view=None):
         return self.answers[index]
 
 
@@ -133,6 +133,12 @@ def main() -> None:
     p.add_argument(
         "--full-every", type=int, default=None, help="full size every N frames (default: replay's)"
     )
+    p.add_argument(
+        "--no-full-band",
+        dest="full_band",
+        action="store_false",
+        help="the full size on the whole image, not on the far people's rows only",
+    )
     p.add_argument("--skip-memory", action="store_true", help="leave out the memory check")
     p.add_argument(
         "--match",
@@ -162,13 +168,19 @@ def main() -> None:
         imgsz=args.imgsz,
         fast_imgsz=args.fast_imgsz,
         full_every=every,
+        full_band=args.full_band,
         precision=args.precision,
         threads=args.threads,
         **({} if args.conf is None else {"conf": args.conf}),
     )
     rt = load_runtime(cfg, streams=args.streams)
     detector, model = rt.detector, rt.model
-    between = f", {args.fast_imgsz} between, full size every {every} frames" if every > 1 else ""
+    between = (
+        f", {args.fast_imgsz} between, full size every {every} frames"
+        + (" on the far people's rows" if args.full_band else "")
+        if every > 1
+        else ""
+    )
     print(f"detector: {detector.precision}, imgsz {args.imgsz}{between}; {rt.threads.describe()}")
     results: list[FrameResult] = []
     with tempfile.TemporaryDirectory() as tmp:

@@ -455,6 +455,15 @@ def _pipeline_options(p: argparse.ArgumentParser, live: bool = False) -> None:
         help=f"detect at --imgsz every N frames, at --fast-imgsz between (default: {FULL_EVERY};"
         " 1: always)",
     )
+    p.add_argument(
+        "--no-full-band",
+        dest="full_band",
+        action="store_false",
+        default=None,
+        help="the full size on the whole image (by default it looks only at the rows where "
+        "people beyond the fast size's reach can stand, which needs the world frame's floor "
+        "at z = 0)",
+    )
     p.add_argument("--conf", type=float, help="detector confidence (default: 0.25)")
     p.add_argument(
         "--precision",

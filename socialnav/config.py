@@ -21,6 +21,9 @@ Params file keys (all optional)::
     imgsz: 640
     fast_imgsz: 320
     full_every: 4
+    full_band: true                  # the full size on the rows where people beyond the fast
+                                     # size's reach can stand only (perception.band; needs
+                                     # the floor at z = 0 of the world frame)
     conf: 0.25
     model: weights.safetensors       # default: the shipped model
     pair_tolerance_ms: 16.7          # largest colour-depth stamp difference
@@ -92,6 +95,7 @@ class Config:
     imgsz: int = 640
     fast_imgsz: int = 320
     full_every: int = FULL_EVERY
+    full_band: bool = True
     conf: float = 0.25
     model: str | None = None
     pair_tolerance_ms: float = 16.666667
@@ -274,6 +278,7 @@ _CHECKS: dict[str, Callable[[Any, Callable[[str], ConfigError]], Any]] = {
     "imgsz": _size,
     "fast_imgsz": _size,
     "full_every": _count,
+    "full_band": _flag,
     "conf": _conf,
     "model": _file(True),
     "pair_tolerance_ms": _ms,

@@ -246,9 +246,11 @@ class FrameProcessor:
         indices, not the order of the calls."""
         with self.stages("detect"):
             at = getattr(self.detector, "detect_at", None)
+            rgbd = prepared.frame.rgbd
             if at is not None:
-                return at(prepared.frame.rgbd.rgb, prepared.index)
-            return self.detector.detect(prepared.frame.rgbd.rgb)
+                view = (rgbd.camera, prepared.world_from_camera)
+                return at(rgbd.rgb, prepared.index, view)
+            return self.detector.detect(rgbd.rgb)
 
     def finish(self, prepared: Prepared, det: Detections) -> FrameResult | None:
         """Localise, track and map a prepared frame with its detections, frames in order; None
@@ -279,8 +281,8 @@ class FrameProcessor:
                     frame.scan if scan_pose is not None else None,
                     scan_pose,
                     None
-                    if math.isinf(det.reach)
-                    else (world_from_camera.translation[:2], det.reach),
+                    if math.isinf(det.reach) and det.near == 0
+                    else (world_from_camera.translation[:2], det.reach, det.near),
                 )
             except TrackingError as err:
                 self.warn(str(err).split(":")[0])
@@ -376,6 +378,7 @@ def _detector_summary(detector: Any) -> dict[str, Any]:
             "imgsz": getattr(detector.full, "imgsz", None),
             "fast_imgsz": getattr(detector.fast, "imgsz", None),
             "full_every": detector.every,
+            "full_band": detector.band,
         }
     elif hasattr(detector, "imgsz"):
         out["imgsz"] = detector.imgsz

@@ -80,13 +80,15 @@ def make_detector(
     precision: str = "auto",
     threads: int | None = None,
     streams: int = 1,
+    full_band: bool = True,
 ) -> Any:
     """The person detector for ``backend`` (``auto``: the fastest one installed for ``device``)
     on ``device`` (``cpu``, ``cuda``, ``cuda:N``; ``auto``: a CUDA GPU when there is one); with
     ``full_every`` > 1 it runs ``imgsz`` every ``full_every`` frames and ``fast_imgsz`` between.
     ``precision``: ``auto`` (INT8 where this CPU runs it, quantized on the sample world's
     frames on first use: ``sampleworld.sprites.calibration_images``), ``fp32`` or ``int8``;
-    ``threads``: OpenVINO's inference threads of each of ``streams`` streams."""
+    ``threads``: OpenVINO's inference threads of each of ``streams`` streams; ``full_band``:
+    the full size on the rows where far people can stand only (``perception.band``)."""
     from perception.backends import make_backend
     from sampleworld.sprites import calibration_images
 
@@ -101,6 +103,7 @@ def make_detector(
         threads=threads,
         streams=streams,
         calibration=calibration_images,
+        full_band=full_band,
     )
 
 
@@ -135,6 +138,7 @@ def load_runtime(cfg: Config, *, cpus: int | None = None, streams: int | None = 
         precision=cfg.precision,
         threads=policy.detector,
         streams=policy.streams,
+        full_band=cfg.full_band,
     )
     return Runtime(detector, load_model(cfg.model, threads=policy.network), policy)
 

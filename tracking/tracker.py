@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import itertools
 from collections import deque
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -57,6 +57,21 @@ class Track:
     cov: np.ndarray
     state: str
     last_seen_ns: int
+
+
+def _within(
+    reach: tuple[np.ndarray, float] | tuple[np.ndarray, float, float] | None,
+) -> Callable[[np.ndarray], bool] | None:
+    """Whether a point (2,) lies within a detection pass's reach (``Tracker.update``)."""
+    if reach is None:
+        return None
+    center, far = reach[0], reach[1]
+    near = reach[2] if len(reach) == 3 else 0.0
+
+    def within(xy: np.ndarray) -> bool:
+        return near <= float(np.linalg.norm(xy - center)) <= far
+
+    return within
 
 
 @dataclass(frozen=True)
@@ -214,7 +229,7 @@ class Tracker:
         observations: Sequence[PersonObservation] = (),
         scan: Scan | None = None,
         world_from_laser: Transform | None = None,
-        reach: tuple[np.ndarray, float] | None = None,
+        reach: tuple[np.ndarray, float] | tuple[np.ndarray, float, float] | None = None,
     ) -> list[Track]:
         """Advance to ``stamp_ns``, assign ``observations``, clear memories the scan sees free.
 
@@ -223,9 +238,10 @@ class Tracker:
             observations: people seen in this frame (world frame).
             scan: the scan nearest in time, or None.
             world_from_laser: pose of the scanner at the scan's stamp (needed with ``scan``).
-            reach: (camera position (2,), range [m]) when this frame's detector finds people
-                reliably only that near: unmatched tracks farther away are not counted missed,
-                and observations farther away are not used.
+            reach: (camera position (2,), range [m][, nearest range [m]]) when this frame's
+                detector finds people reliably only that near (and no nearer than the third
+                entry): unmatched tracks outside are not counted missed, and observations
+                outside are not used.
 
         Returns:
             Every live track after the update (tentative ones included).
@@ -240,8 +256,9 @@ class Tracker:
         self._stamp_ns = stamp_ns
         self._predict(dt)
         obs = list(observations)
-        if reach is not None:  # beyond its reach the detector is unreliable: not used
-            obs = [o for o in obs if np.linalg.norm(o.xy - reach[0]) <= reach[1]]
+        within = _within(reach)
+        if within is not None:  # out of its reach the detector is unreliable: not used
+            obs = [o for o in obs if within(o.xy)]
         assigned: dict[int, int] = {}
         if self._tracks and obs:
             # gate on the Mahalanobis distance, assign by likelihood (d² + ln det S): an
@@ -253,7 +270,7 @@ class Tracker:
             assigned = {int(r): int(c) for r, c in zip(rows, cols) if ok[r, c]}
         for i, t in enumerate(self._tracks):
             if i not in assigned:
-                if reach is not None and np.linalg.norm(t.kf.x[:2] - reach[0]) > reach[1]:
+                if within is not None and not within(t.kf.x[:2]):
                     continue  # out of this detector's reach: neither a hit nor a miss
                 t.hits.append(False)
                 t.misses += 1

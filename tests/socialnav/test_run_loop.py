@@ -64,7 +64,9 @@ def test_concurrent_detection_gives_the_sequential_outputs_in_order(tmp_path, mo
 
     def run(concurrent: bool) -> tuple[list, set[str]]:
         full, fast = Slow(0.5), Slow(0.25)
-        both = AlternatingDetector(full, fast, every=3)
+        # the whole image at full size: the stubs' boxes fill it (on the far rows they would be
+        # cut by the band's edges and left out; tests/perception/test_band.py)
+        both = AlternatingDetector(full, fast, every=3, band=False)
         both.concurrent = concurrent
         seen: list = []
         out = tmp_path / f"out-{concurrent}"

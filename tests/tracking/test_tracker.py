@@ -105,6 +105,29 @@ def test_frames_of_short_reach_do_not_count_far_people_missed():
     assert tr.update(200 * MS, [], reach=reach) == []
 
 
+def test_frames_that_see_only_beyond_a_range_do_not_count_near_people_missed():
+    # the full size on the far people's rows only (every 2nd frame) claims people from 6 m on
+    tr = Tracker()
+    far_rows, fast = (np.zeros(2), math.inf, 6.0), (np.zeros(2), 6.0)
+    for k in range(20):
+        ns = k * 100 * MS
+        full = k % 2 == 0
+        seen = [obs(ns, 8, 0)] if full else [obs(ns, 2, 0)]
+        tracks = tr.update(ns, seen, reach=far_rows if full else fast)
+    # each seen by its own passes only, never missed by the other's: both confirmed
+    assert [(t.id, t.state, t.xy.round(3).tolist()) for t in tracks] == [
+        (1, CONFIRMED, [8.0, 0.0]),
+        (2, CONFIRMED, [2.0, 0.0]),
+    ]
+    # an observation nearer than the range is not used: it starts no track
+    tracks = tr.update(2000 * MS, [obs(2000 * MS, 8, 0), obs(2000 * MS, 3, 3)], reach=far_rows)
+    assert [t.id for t in tracks] == [1, 2]
+    # a far pass that misses the far person counts it missed; a fast pass would not have
+    for k in range(21, 40, 2):
+        tracks = tr.update(k * 100 * MS, [], reach=far_rows)
+    assert [t.state for t in tracks] == [MEMORY, CONFIRMED]
+
+
 def test_two_people_crossing_keep_their_ids():
     tr = Tracker()
     for k in range(41):
