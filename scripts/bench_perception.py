@@ -18,7 +18,9 @@ from __future__ import annotations
 
 import argparse
 import time
+from collections.abc import Iterator
 from pathlib import Path
+from typing import Any
 
 import cv2
 import numpy as np
@@ -47,43 +49,50 @@ def in_view(world: SampleWorld, ns: int) -> np.ndarray:
     return _IN_VIEW[ns]
 
 
-def evaluate(bag: Path, detector, every: int, world: SampleWorld) -> dict[str, float]:
+def _judged_frames(bag: Path, every: int) -> Iterator[tuple[int, Any, Any, np.ndarray]]:
+    """(index, frame, camera pose, true floor positions (n, 2)) of every ``every``-th frame."""
     truth = read_ground_truth(bag)
-    found = total = 0
+    with Recording([bag]) as rec:
+        for k, f in enumerate(rec.frames()):
+            if k % every == 0:
+                ns = f.rgbd.stamp_ns
+                yield k, f, rec.tf.lookup("odom", f.rgbd.camera.frame_id, ns), truth[ns][:, :2]
+
+
+def _errors(xy: np.ndarray, want: np.ndarray) -> list[float]:
+    """Floor errors of the true positions ``want`` matched one to one to observations ``xy``
+    within ``GHOST``."""
+    if len(want) == 0 or len(xy) == 0:
+        return []
+    cost = np.linalg.norm(xy[:, None] - want[None], axis=2)
+    r, c = linear_sum_assignment(cost)
+    return cost[r, c][cost[r, c] <= GHOST].tolist()
+
+
+def evaluate(bag: Path, detector, every: int, world: SampleWorld) -> dict[str, float]:
+    total = 0
     errors: list[float] = []
     ghost_frames = frames = 0
     times: list[float] = []
-    with Recording([bag]) as rec:
-        for k, f in enumerate(rec.frames()):
-            if k % every:
-                continue
-            ns = f.rgbd.stamp_ns
-            pose = rec.tf.lookup("odom", f.rgbd.camera.frame_id, ns)
-            at = getattr(detector, "detect_at", None)  # the replay's schedule, with the view
-            t0 = time.perf_counter()
-            det = at(f.rgbd.rgb, k, (f.rgbd.camera, pose)) if at else detector.detect(f.rgbd.rgb)
-            obs, _ = localize(ns, f.rgbd.depth, f.rgbd.camera, pose, det.boxes, det.scores)
-            times.append(time.perf_counter() - t0)
-            gt = truth[ns][:, :2]
-            cam_xy = pose.translation[:2]
-            dist = np.linalg.norm(gt - cam_xy, axis=1)  # within what this pass claims to find
-            want = in_view(world, ns) & (dist <= min(MAX_RANGE, det.reach)) & (dist >= det.near)
-            frames += 1
-            xy = np.array([o.xy for o in obs]).reshape(-1, 2)
-            d = np.linalg.norm(xy[:, None] - gt[None], axis=2)
-            if len(xy) and np.any(d.min(axis=1) > GHOST):
-                ghost_frames += 1
-            idx = np.nonzero(want)[0]
-            total += len(idx)
-            if len(idx) and len(xy):
-                cost = d[:, idx]
-                r, c = linear_sum_assignment(cost)
-                ok = cost[r, c] <= GHOST
-                found += int(ok.sum())
-                errors += cost[r, c][ok].tolist()
+    at = getattr(detector, "detect_at", None)  # the replay's schedule, with the view
+    for k, f, pose, gt in _judged_frames(bag, every):
+        t0 = time.perf_counter()
+        det = at(f.rgbd.rgb, k, (f.rgbd.camera, pose)) if at else detector.detect(f.rgbd.rgb)
+        obs, _ = localize(f.rgbd.stamp_ns, f.rgbd.depth, f.rgbd.camera, pose, det.boxes, det.scores)
+        times.append(time.perf_counter() - t0)
+        dist = np.linalg.norm(gt - pose.translation[:2], axis=1)  # what this pass claims
+        want = in_view(world, f.rgbd.stamp_ns) & (dist <= min(MAX_RANGE, det.reach))
+        want &= dist >= det.near
+        frames += 1
+        xy = np.array([o.xy for o in obs]).reshape(-1, 2)
+        d = np.linalg.norm(xy[:, None] - gt[None], axis=2)
+        if len(xy) and np.any(d.min(axis=1) > GHOST):
+            ghost_frames += 1
+        total += int(want.sum())
+        errors += _errors(xy, gt[want])
     e = np.array(errors) if errors else np.array([np.nan])
     return {
-        "recall %": 100.0 * found / max(total, 1),
+        "recall %": 100.0 * len(errors) / max(total, 1),
         "people in view": total,
         "error median m": float(np.median(e)),
         "error p90 m": float(np.percentile(e, 90)),
@@ -97,45 +106,33 @@ def far_people(bag: Path, detector, world: SampleWorld, every: int) -> None:
     """The far people (fully in view, ``FAR`` metres away) that an alternating detector's full
     size finds on the whole image and on the band of rows it looks at in a replay
     (``perception.band``): found, and the floor error of those found."""
-    truth = read_ground_truth(bag)
-    found = {"whole image": [0, 0, []], "far rows only": [0, 0, []]}
-    rows = frames = 0
-    with Recording([bag]) as rec:
-        for k, f in enumerate(rec.frames()):
-            if k % every:
-                continue
-            ns = f.rgbd.stamp_ns
-            pose = rec.tf.lookup("odom", f.rgbd.camera.frame_id, ns)
-            gt = truth[ns][:, :2]
-            dist = np.linalg.norm(gt - pose.translation[:2], axis=1)
-            want = np.nonzero(in_view(world, ns) & (dist >= FAR[0]) & (dist <= FAR[1]))[0]
-            view = (f.rgbd.camera, pose)
-            top, bottom = detector.rows(f.rgbd.rgb.shape[0], view) or (0, f.rgbd.rgb.shape[0])
-            rows += bottom - top
-            frames += 1
-            for name, det in (
-                ("whole image", detector.full.detect(f.rgbd.rgb)),
-                ("far rows only", detector.detect_at(f.rgbd.rgb, detector.every, view)),
-            ):
-                obs, _ = localize(ns, f.rgbd.depth, f.rgbd.camera, pose, det.boxes, det.scores)
-                xy = np.array([o.xy for o in obs]).reshape(-1, 2)
-                tally = found[name]
-                tally[1] += len(want)
-                if len(want) and len(xy):
-                    cost = np.linalg.norm(xy[:, None] - gt[want][None], axis=2)
-                    r, c = linear_sum_assignment(cost)
-                    ok = cost[r, c] <= GHOST
-                    tally[0] += int(ok.sum())
-                    tally[2] += cost[r, c][ok].tolist()
+    found: dict[str, list[float]] = {"whole image": [], "far rows only": []}
+    rows = frames = total = 0
+    for _, f, pose, gt in _judged_frames(bag, every):
+        dist = np.linalg.norm(gt - pose.translation[:2], axis=1)
+        want = in_view(world, f.rgbd.stamp_ns) & (dist >= FAR[0]) & (dist <= FAR[1])
+        view = (f.rgbd.camera, pose)
+        top, bottom = detector.rows(f.rgbd.rgb.shape[0], view) or (0, f.rgbd.rgb.shape[0])
+        rows += bottom - top
+        frames += 1
+        total += int(want.sum())
+        for name, det in (
+            ("whole image", detector.full.detect(f.rgbd.rgb)),
+            ("far rows only", detector.detect_at(f.rgbd.rgb, detector.every, view)),
+        ):
+            obs, _ = localize(
+                f.rgbd.stamp_ns, f.rgbd.depth, f.rgbd.camera, pose, det.boxes, det.scores
+            )
+            found[name] += _errors(np.array([o.xy for o in obs]).reshape(-1, 2), gt[want])
     print(
         f"  far people ({FAR[0]:g}–{FAR[1]:g} m) by the full size, on {rows / frames:.0f} rows "
         "a frame on average:"
     )
-    for name, (n, total, errors) in found.items():
+    for name, errors in found.items():
         e = np.array(errors) if errors else np.array([np.nan])
         print(
-            f"    {name:13}: {n}/{total} ({100 * n / max(total, 1):.1f} %), floor error median "
-            f"{np.median(e):.3f} m, p90 {np.percentile(e, 90):.3f} m"
+            f"    {name:13}: {len(errors)}/{total} ({100 * len(errors) / max(total, 1):.1f} %), "
+            f"floor error median {np.median(e):.3f} m, p90 {np.percentile(e, 90):.3f} m"
         )
 
 
