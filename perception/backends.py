@@ -25,6 +25,7 @@ import numpy as np
 
 from calib.camera import CameraModel
 from calib.transform import Transform
+from perception.band import far_rows
 from perception.detector import (
     PERSON,
     Detections,
@@ -462,8 +463,6 @@ class AlternatingDetector:
         band nearly as tall)."""
         if not self.band or view is None or self.every == 1:
             return None
-        from perception.band import far_rows
-
         camera, pose = view
         if camera.height != height:
             return None  # the camera model is not this image's: no band to trust

@@ -4,13 +4,13 @@ A person far from the camera is small and stands near the horizon; one near it i
 found by the fast pass at a small image size (``perception.backends.AlternatingDetector``). So
 the full-size pass looks only at the rows that people between ``near`` and ``far`` metres
 (feet on the floor, ``z = 0`` in the world frame, heads up to ``height``) can cover: on the
-sample recording 160–224 of 480 rows, a third to a half of the pixels of a full pass.
+sample recording (head camera 15° down) 256 of 480 rows, about half the time of a full pass.
 
 The band is found by standing people on two rings around the camera (every degree, at ``near``
 and ``far``), projecting their feet and heads, and taking the rows of those in view. Along one
 bearing a point's row moves monotonically with its distance, so the rings bound every person
 between them. The band is widened by ``margin`` pixels and rounded outwards to multiples of
-``step`` rows, so a camera with a fixed tilt gives one band (one compiled network shape).
+``step`` rows, so a camera with a fixed tilt gives one band height.
 """
 
 from __future__ import annotations
@@ -24,7 +24,8 @@ from calib.transform import Transform
 
 __all__ = ["far_rows"]
 
-_BEARINGS = np.radians(np.arange(360.0))
+#: Unit vectors of every whole degree of bearing: where the rings' people stand.
+_RING = np.stack([np.cos(np.radians(np.arange(360.0))), np.sin(np.radians(np.arange(360.0)))], 1)
 
 
 def far_rows(
@@ -59,8 +60,7 @@ def far_rows(
         msg = f"far_rows: step must be >= 1 and margin >= 0, got {step}, {margin}"
         raise ValueError(msg)
     cx, cy = world_from_optical.translation[:2]
-    ring = np.stack([np.cos(_BEARINGS), np.sin(_BEARINGS)], axis=1)
-    spots = np.concatenate([(cx, cy) + d * ring for d in (near, far)])
+    spots = np.concatenate([(cx, cy) + d * _RING for d in (near, far)])
     optical = world_from_optical.inverse().apply(
         np.concatenate([np.column_stack([spots, np.full(len(spots), z)]) for z in (0.0, height)])
     )

@@ -175,12 +175,10 @@ def main() -> None:
     )
     rt = load_runtime(cfg, streams=args.streams)
     detector, model = rt.detector, rt.model
-    between = (
-        f", {args.fast_imgsz} between, full size every {every} frames"
-        + (" on the far people's rows" if args.full_band else "")
-        if every > 1
-        else ""
-    )
+    between = ""
+    if every > 1:
+        rows = " on the far people's rows" if args.full_band else ""
+        between = f", {args.fast_imgsz} between, full size every {every} frames{rows}"
     print(f"detector: {detector.precision}, imgsz {args.imgsz}{between}; {rt.threads.describe()}")
     results: list[FrameResult] = []
     with tempfile.TemporaryDirectory() as tmp:
