@@ -16,6 +16,8 @@ and does memory stay flat?
 4. ``--cached-detections``: the sample replayed once more with the detector's answers of the
    first replay given back at once, in the same threads: what the rest of the pipeline costs
    (decoding, localisation, tracking, the network, the writers) and its CPU time a frame.
+5. ``--closing N``: the model's closing of N cells instead of the shipped one (1: the network's
+   maps as they are), to see what the closing decides in the queue's verdicts.
 """
 
 from __future__ import annotations
@@ -29,6 +31,7 @@ from pathlib import Path
 import numpy as np
 
 from costmap.evaluate import check_path, plan_scene
+from costmap.model import CLOSING, load_model
 from costmap.scenes import Scene
 from sampleworld.sprites import person_sprites
 from sampleworld.world import SampleWorld, read_ground_truth
@@ -78,7 +81,10 @@ def queue_joining(
         ok += verdict == ""
         if verdict:
             reasons[verdict] = reasons.get(verdict, 0) + 1
-    out = {"frames judged": total, "joins the queue at its end %": 100.0 * ok / max(total, 1)}
+    out = {
+        "frames judged": total,
+        "joins the queue at its end %": round(100.0 * ok / max(total, 1), 2),
+    }
     if not observed:
         out["never judged: nearest track to each queue member, head first [m]"] = [
             round(float(v), 2) for v in nearest
@@ -118,6 +124,18 @@ class Baseline:
         return self.det.detect(rgb)
 
 
+def _odd(text: str) -> int:
+    """An odd number of cells ≥ 1 (argparse type)."""
+    try:
+        n = int(text)
+    except ValueError:
+        n = 0
+    if n < 1 or n % 2 == 0:
+        msg = f"expected an odd number of cells ≥ 1, got {text!r}"
+        raise argparse.ArgumentTypeError(msg)
+    return n
+
+
 def main() -> None:
     from perception.detector import stay_offline
 
@@ -153,6 +171,12 @@ def main() -> None:
     p.add_argument("--skip-rerun", action="store_true", help="leave out the run with rerun on")
     p.add_argument("--rounds", type=int, default=2, help="ours and the baseline alternated")
     p.add_argument(
+        "--closing",
+        type=_odd,
+        default=CLOSING,
+        help=f"the model's closing in cells (default {CLOSING}; 1: the network's maps unclosed)",
+    )
+    p.add_argument(
         "--cached-detections",
         action="store_true",
         help="also the pipeline without the detector: its answers cached from the first replay",
@@ -175,6 +199,9 @@ def main() -> None:
     )
     rt = load_runtime(cfg, streams=args.streams)
     detector, model = rt.detector, rt.model
+    if args.closing != CLOSING:
+        model = load_model(cfg.model, threads=rt.threads.network, closing=args.closing)
+        print(f"model: closing {args.closing}")
     between = ""
     if every > 1:
         rows = " on the far people's rows" if args.full_band else ""
