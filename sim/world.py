@@ -57,6 +57,10 @@ SERVED = 0.6
 # a passer-by or a newcomer to the queue enters only when nobody, the robot included, stands
 # this near where it enters [m] (a newcomer once appeared inside a robot parked there)
 ENTER_CLEAR = 1.5
+# a newcomer joins only where the next place in line is on the line and this far from every
+# wall [m]: a queue that filled its hall turns newcomers away (before, it grew into the far wall
+# and newcomers crowded at its end)
+QUEUE_ROOM = 0.6
 RASTER = 0.05  # cell of the walls' distance raster [m]
 
 
@@ -102,6 +106,11 @@ class QueueSpec:
         seg = np.diff(self.line, axis=0)
         lengths = np.linalg.norm(seg, axis=1)
         return seg, lengths, np.concatenate([[0.0], np.cumsum(lengths)])
+
+    @property
+    def length(self) -> float:
+        """The line's length [m]."""
+        return float(self._segments[2][-1])
 
     def at(self, s: float | np.ndarray) -> np.ndarray:
         """Point(s) at arc length ``s`` along the line (beyond its end: straight on)."""
@@ -154,6 +163,7 @@ class World:
     next_call: float = math.inf
     next_arrival: float = math.inf
     served: int = 0
+    turned_away: int = 0  # newcomers who found the line full
     robot_turn: bool = False  # the robot is first in line: its turn
     _raster: tuple[np.ndarray, np.ndarray] | None = None
 
@@ -292,10 +302,6 @@ class World:
             if order and order[0] is not None and not order[0].leaving:
                 order[0].leaving = True
                 order[0].target = q.line[0].copy()
-        # a newcomer, like a passer-by, enters once nobody stands where it enters
-        if self.t >= self.next_arrival and self._clear(q.entrance, robot_xy):
-            self.next_arrival = self.t + float(self.rng.exponential(q.arrivals))
-            self.add("queue", q.entrance.copy(), speed=float(self.rng.uniform(1.0, 1.3)))
         # places in line: behind the one in front, one spacing back, never ahead of the slot
         ahead = -math.inf
         k = 0
@@ -317,6 +323,24 @@ class World:
                 ahead, k = s, k + 1
                 if np.linalg.norm(p.xy - p.target) < 0.3:
                     p.joined = self.t
+        # a newcomer, like a passer-by, enters once nobody stands where it enters, and joins
+        # only where the line has room for them: a full hall turns them away
+        if self.t >= self.next_arrival and self._clear(q.entrance, robot_xy):
+            self.next_arrival = self.t + float(self.rng.exponential(q.arrivals))
+            s = max((k + 1) * q.spacing, ahead + q.spacing)
+            if self.has_room(s):
+                self.add("queue", q.entrance.copy(), speed=float(self.rng.uniform(1.0, 1.3)))
+            else:
+                self.turned_away += 1
+
+    def has_room(self, s: float) -> bool:
+        """Whether the queue's place at arc length ``s`` lies on its line and at least
+        ``QUEUE_ROOM`` from every wall."""
+        q = self.queue
+        if q is None:
+            return False
+        xy = q.at(s)
+        return s <= q.length and float(self.wall_distance(xy)[0]) >= QUEUE_ROOM
 
     def _move(self, dt: float, robot_xy: np.ndarray, robot_v: np.ndarray) -> None:
         if not self.people:

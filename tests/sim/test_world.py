@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -10,7 +11,7 @@ import pytest
 from calib.records import Scan
 from sim.episode import ROBOT_RADIUS, _in_group, _Robot, proxemic_cost
 from sim.sensing import CameraModel, LaserModel
-from sim.world import ENTER_CLEAR, SCENARIOS, QueueSpec, make_world
+from sim.world import ENTER_CLEAR, QUEUE_ROOM, SCENARIOS, QueueSpec, make_world
 
 
 @pytest.mark.parametrize("name", SCENARIOS)
@@ -206,3 +207,27 @@ def test_the_planners_wall_lattice_is_the_pointwise_distance(name):
         pointwise = world.wall_distance(_CELLS + xy).reshape(lattice.shape)
         np.testing.assert_array_equal(lattice, pointwise)
     assert np.isin(1.0, world.wall_distance_lattice(_XS + hi[0] + 8.0, _YS))  # beyond: 1 m
+
+
+def test_a_newcomer_finding_the_line_full_is_turned_away():
+    w = make_world("queue-back", 5)
+    w.next_call = math.inf
+    q = w.queue
+    n = sum(p.role == "queue" for p in w.people)
+    u = (q.line[1] - q.line[0]) / np.linalg.norm(q.line[1] - q.line[0])
+    robot = q.line[0] + 3.0 * np.array([-u[1], u[0]])  # beside the counter, out of line
+    for room, admitted in ((n + 0.5, 0), (n + 1.0, 1)):  # the line ends before / at the place
+        w2 = make_world("queue-back", 5)
+        w2.next_call = math.inf
+        w2.next_arrival = 0.0
+        w2.queue = replace(q, line=np.vstack([q.line[0], q.line[0] + room * q.spacing * u]))
+        assert w2.has_room(n * q.spacing) and w2.has_room((n + 1) * q.spacing) == bool(admitted)
+        w2.step(0.1, robot, np.zeros(2))
+        assert sum(p.role == "queue" for p in w2.people) == n + admitted
+        assert w2.turned_away == 1 - admitted
+        assert w2.next_arrival > w2.t  # the next one is due later either way
+    # a place on the line but by a wall has no room: a line straight into the south wall
+    assert w.walls[0].tolist() == [[-2.0, -6.0], [14.0, -6.0]]
+    w.queue = replace(q, line=np.array([[6.0, -1.0], [6.0, -6.0]]))
+    # (the walls' distance is read off a 5 cm raster: a cell either side of QUEUE_ROOM)
+    assert w.has_room(5.0 - QUEUE_ROOM - 0.05) and not w.has_room(5.0 - QUEUE_ROOM + 0.05)
