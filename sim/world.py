@@ -302,27 +302,22 @@ class World:
             if order and order[0] is not None and not order[0].leaving:
                 order[0].leaving = True
                 order[0].target = q.line[0].copy()
-        # places in line: behind the one in front, one spacing back, never ahead of the slot
-        ahead = -math.inf
-        k = 0
-        for p in order:
+        # places in line: behind the one in front, one spacing back, never ahead of the slot;
+        # then the newcomers on their way, to the places behind the last, in order
+        newcomers = [p for p in self.people if p.role == "queue" and p.joined is None]
+        ahead, k = -math.inf, 0
+        for p in [*order, *newcomers]:
             if p is None:  # the robot: whoever is behind it keeps behind it
                 ahead = float(q.arc(robot_xy)[1][0])
                 k += 1
                 continue
             if p.leaving:
                 continue
-            s = max((k + 1) * q.spacing, ahead + q.spacing)
-            p.target = q.at(s)[0]
-            ahead = s
+            ahead = max((k + 1) * q.spacing, ahead + q.spacing)
+            p.target = q.at(ahead)[0]
             k += 1
-        for p in self.people:  # newcomers: to the places behind the last, in order
-            if p.role == "queue" and p.joined is None:
-                s = max((k + 1) * q.spacing, ahead + q.spacing)
-                p.target = q.at(s)[0]
-                ahead, k = s, k + 1
-                if np.linalg.norm(p.xy - p.target) < 0.3:
-                    p.joined = self.t
+            if p.joined is None and np.linalg.norm(p.xy - p.target) < 0.3:
+                p.joined = self.t
         # a newcomer, like a passer-by, enters once nobody stands where it enters, and joins
         # only where the line has room for them: a full hall turns them away
         if self.t >= self.next_arrival and self._clear(q.entrance, robot_xy):
