@@ -49,7 +49,6 @@ SF_A, SF_B, SF_TAU, SF_LAMBDA = 2.1, 0.3, 0.5, 0.35
 # people give a robot a wider berth than each other: its repulsion reaches farther
 ROBOT_A, ROBOT_B, ROBOT_RADIUS = 4.0, 0.5, 0.3
 WALL_A, WALL_B = 5.0, 0.1
-QUEUE_SPEED = 0.6  # people moving up in the queue [m/s]
 ARRIVE = 0.25  # a walker is where it was going within this distance [m]
 # the person served is done at the counter within this distance of its service point [m]: a
 # robot waiting its turn 0.4 m from the point kept one aiming at 0.25 m from ever arriving
@@ -349,8 +348,8 @@ class World:
             to = p.target - p.xy
             dist = float(np.linalg.norm(to))
             if p.role == "queue" and p.joined is not None and not p.leaving:
-                # in line: straight to the place, at most QUEUE_SPEED, no force needed
-                step = min(dist, QUEUE_SPEED * dt)
+                # in line: straight to the place at their walking pace, no force needed
+                step = min(dist, p.speed * dt)
                 p.v = to / dist * step / dt if dist > 1e-9 else np.zeros(2)
                 continue
             e = to / dist if dist > 1e-9 else np.zeros(2)

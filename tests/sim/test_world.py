@@ -73,6 +73,35 @@ def test_the_head_is_served_and_the_rest_move_up():
     )
 
 
+def test_people_in_line_move_up_at_their_walking_pace():
+    # a 2.6 m step takes 2.2 s at 1.2 m/s; at the half pace people once moved up at, 4.4 s of
+    # the 6.4 s between calls, the line's head stood two places from the counter
+    w = make_world("queue-back", 2)
+    q = w.queue
+    w.next_arrival = math.inf
+    second = sorted((p for p in w.people if p.role == "queue"), key=lambda p: _arcs(w, [p])[0])[1]
+    far = np.array([-1.0, -5.0])
+    w.next_call = 0.05  # the head is called in the first step; the second sets off at once
+    for _ in range(10):
+        w.step(0.1, far, np.zeros(2))
+    assert 2 * q.spacing - _arcs(w, [second])[0] == pytest.approx(second.speed * 1.0, abs=1e-9)
+    steps = math.ceil((q.spacing - second.speed) / (second.speed * 0.1))
+    for _ in range(steps):
+        w.step(0.1, far, np.zeros(2))
+    assert _arcs(w, [second])[0] == pytest.approx(q.spacing, abs=1e-9)
+    assert w.t < q.service  # in its place before the next call
+
+
+@pytest.mark.parametrize("name", ["queue-front", "queue-side", "queue-back", "mix"])
+def test_every_line_keeps_pace_with_its_counter(name):
+    # the widest spacing walked at the slowest pace takes less than the shortest service: the
+    # line is back in its places before the next call, whatever the seed
+    for seed in range(100):
+        w = make_world(name, seed)
+        slowest = min(p.speed for p in w.people if p.role == "queue")
+        assert w.queue.spacing / min(slowest, 1.0) < w.queue.service
+
+
 def test_people_behind_the_robot_in_line_keep_behind_it():
     w = make_world("queue-back", 5)
     q = w.queue
