@@ -384,7 +384,7 @@ def _cmd_sim(args: argparse.Namespace) -> int:
         )
     seconds = time.perf_counter() - t0
     meta = {
-        "command": "socialnav sim " + " ".join(sys.argv[2:]),
+        "command": "socialnav " + " ".join(shlex.quote(a) for a in sys.argv[1:]),
         "episodes": args.episodes,
         "scenarios": scenarios,
         "seed": args.seed,

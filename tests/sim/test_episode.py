@@ -146,12 +146,13 @@ def test_command_refuses_bad_input_in_one_line(args, message, tmp_path):
 
 
 def test_command_keeps_an_earlier_set_unless_forced(tmp_path):
-    def sim(*extra):
+    def sim(*extra, before=()):
         return subprocess.run(
             [
                 sys.executable,
                 "-m",
                 "socialnav",
+                *before,
                 "sim",
                 "--episodes",
                 "1",
@@ -180,9 +181,15 @@ def test_command_keeps_an_earlier_set_unless_forced(tmp_path):
         f"{tmp_path}); pass --force to replace it, or choose another --out"
     )
     assert (tmp_path / "episodes.jsonl").read_bytes() == rows
-    assert sim("--seed", "7", "--force").returncode == 0
+    # the command as it was typed, options before the subcommand too (-q once came out as
+    # "socialnav sim sim ...")
+    assert sim("--seed", "7", "--force", before=("-q",)).returncode == 0
     (row,) = map(json.loads, (tmp_path / "episodes.jsonl").read_text().splitlines())
     assert row["seed"] == 7
+    assert json.loads((tmp_path / "summary.json").read_text())["command"] == (
+        "socialnav -q sim --episodes 1 --scenarios corridor --conditions none --jobs 1 --out "
+        f"{tmp_path} --seed 7 --force"
+    )
 
 
 def test_gif_of_one_episode_under_two_conditions(tmp_path):
