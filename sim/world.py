@@ -8,10 +8,10 @@ metres, seconds, the world frame (z up).
   waits at arc length (k + 1)·spacing from it, as the cost model's training scenes place them
   (``costmap.generators``: the goal one spacing in front of the head). Every ``service`` seconds
   the head is called: they walk to the service point and pass it (they leave the floor), and
-  the others move up. Newcomers arrive from an entrance, walk there and join behind the last
-  one standing in line; the robot, once in line, counts as one of them: people behind it keep
-  ``spacing`` behind it and move up only as it does. People are polite: whoever the robot
-  pushes in front of stays behind it.
+  the others move up at their walking pace. Newcomers arrive from an entrance, walk there and
+  join behind the last one standing in line; the robot, once in line, counts as one of them:
+  people behind it keep ``spacing`` behind it and move up only as it does. People are polite:
+  whoever the robot pushes in front of stays behind it.
 - **Groups** of 2–6 stand on a circle, facing its centre; in some, one member leaves at a time
   of the seed's choosing and walks to an exit.
 - **Walkers** (passers-by, newcomers on their way, leavers) move by the social-force model of
