@@ -208,6 +208,14 @@ def test_stay_offline_keeps_what_the_user_set(monkeypatch):
 def test_detectors_leave_the_environment_alone(monkeypatch):
     for name in ("YOLO_OFFLINE", "YOLO_AUTOINSTALL", "YOLO_VERBOSE", "OPENVINO_TELEMETRY_OPTOUT"):
         monkeypatch.delenv(name, raising=False)
+    # ultralytics' (and torch's) first import sets thread and logging variables of its own, and
+    # its YOLO() sets CUBLAS_WORKSPACE_CONFIG for every model it makes: import it first and leave
+    # that one out, so that the test sees the detector alone whatever ran before it
+    import ultralytics  # noqa: F401
+
     before = dict(os.environ)
     UltralyticsDetector(conf=0.25)
-    assert dict(os.environ) == before
+    after = dict(os.environ)
+    after.pop("CUBLAS_WORKSPACE_CONFIG", None)
+    before.pop("CUBLAS_WORKSPACE_CONFIG", None)
+    assert after == before
