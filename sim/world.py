@@ -60,6 +60,8 @@ ENTER_CLEAR = 1.5
 # wall [m]: a queue that filled its hall turns newcomers away (before, it grew into the far wall
 # and newcomers crowded at its end)
 QUEUE_ROOM = 0.6
+# newcomers' walking pace, drawn each [m/s]; in line they move up at it too
+NEWCOMER_SPEED = (1.0, 1.3)
 RASTER = 0.05  # cell of the walls' distance raster [m]
 
 
@@ -323,7 +325,7 @@ class World:
             self.next_arrival = self.t + float(self.rng.exponential(q.arrivals))
             s = max((k + 1) * q.spacing, ahead + q.spacing)
             if self.has_room(s):
-                self.add("queue", q.entrance.copy(), speed=float(self.rng.uniform(1.0, 1.3)))
+                self.add("queue", q.entrance.copy(), speed=float(self.rng.uniform(*NEWCOMER_SPEED)))
             else:
                 self.turned_away += 1
 

@@ -11,7 +11,14 @@ import pytest
 from calib.records import Scan
 from sim.episode import ROBOT_RADIUS, _in_group, _Robot, proxemic_cost
 from sim.sensing import CameraModel, LaserModel
-from sim.world import ENTER_CLEAR, QUEUE_ROOM, SCENARIOS, QueueSpec, make_world
+from sim.world import (
+    ENTER_CLEAR,
+    NEWCOMER_SPEED,
+    QUEUE_ROOM,
+    SCENARIOS,
+    QueueSpec,
+    make_world,
+)
 
 
 @pytest.mark.parametrize("name", SCENARIOS)
@@ -94,12 +101,13 @@ def test_people_in_line_move_up_at_their_walking_pace():
 
 @pytest.mark.parametrize("name", ["queue-front", "queue-side", "queue-back", "mix"])
 def test_every_line_keeps_pace_with_its_counter(name):
-    # the widest spacing walked at the slowest pace takes less than the shortest service: the
-    # line is back in its places before the next call, whatever the seed
+    # a step of one spacing at the slowest pace anyone in line may have (the first ones' or a
+    # newcomer's) takes less than the time between calls: the line is back in its places
+    # before the next call, whatever the seed
     for seed in range(100):
         w = make_world(name, seed)
-        slowest = min(p.speed for p in w.people if p.role == "queue")
-        assert w.queue.spacing / min(slowest, 1.0) < w.queue.service
+        slowest = min(NEWCOMER_SPEED[0], *(p.speed for p in w.people if p.role == "queue"))
+        assert w.queue.spacing / slowest < w.queue.service
 
 
 def test_people_behind_the_robot_in_line_keep_behind_it():
