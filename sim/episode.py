@@ -23,7 +23,9 @@ is ours (``costmap.planner.plan``, NavFn's cost weighting) with a goal tolerance
 is out of reach (someone stands in the way) it plans as far along its way as the people allow
 (``transient``), so the robot waits behind the last person of a queue. The controller is a
 pure pursuit at ≤ ``V_MAX`` behind a collision monitor: it does not drive on while a person
-stands in the stretch before it.
+stands in the stretch before it. Near the end of its path it gives way: it waits while someone
+it sees walking heads for that end and gets there first (a newcomer to the same queue), instead
+of racing them to it; then the map, with them standing, shows it the new end of the line.
 """
 
 from __future__ import annotations
@@ -74,6 +76,11 @@ HEAD_PAN, HEAD_PERIOD = 0.8, 8.0
 # with a margin, so that the collision monitor never halts it beside someone it passes
 INFLATION = ROBOT_RADIUS + PERSON_RADIUS + 0.05  # [m]
 STOP_GAP = 0.35  # the collision monitor: free space kept in front of the robot [m]
+# giving way: with less than GIVE_WAY_REACH of path left, the robot waits while someone walking
+# (faster than WALKING) heads for the end of its path (passes within GIVE_WAY_LATERAL of it) and
+# gets there first (at least GIVE_WAY_MARGIN before the robot would): it does not race a
+# newcomer to the tail of a queue
+GIVE_WAY_REACH, GIVE_WAY_LATERAL, GIVE_WAY_MARGIN, WALKING = 4.0, 1.0, 1.0, 0.5  # m, m, s, m/s
 GOAL_REACHED = 0.35  # [m]
 NEAR = 0.45  # "within 0.45 m of someone": from the robot's footprint to a person's centre [m]
 COLLISION = ROBOT_RADIUS + PERSON_RADIUS - 0.05  # centre distance of a collision [m]
@@ -202,7 +209,26 @@ class _Robot:
         zone = (ahead > 0) & (ahead < ROBOT_RADIUS + PERSON_RADIUS + STOP_GAP)
         return bool(np.any(zone & (np.abs(side) < ROBOT_RADIUS + PERSON_RADIUS - 0.05)))
 
-    def control(self, people: np.ndarray, goal: np.ndarray, dt: float) -> None:
+    def gives_way(self, walkers: np.ndarray, end: np.ndarray, remaining: float) -> bool:
+        """Whether someone walking (rows x, y, vx, vy, world frame) heads for ``end``, the end
+        of the robot's path ``remaining`` metres away, and gets there before it."""
+        if not GOAL_REACHED < remaining < GIVE_WAY_REACH:
+            return False
+        speed = np.linalg.norm(walkers[:, 2:], axis=1)
+        walking = speed > WALKING
+        if not walking.any():
+            return False
+        speed = speed[walking]
+        u = walkers[walking, 2:] / speed[:, None]
+        rel = end - walkers[walking, :2]
+        along = (rel * u).sum(axis=1)  # ahead of them
+        lateral = np.abs(rel[:, 0] * u[:, 1] - rel[:, 1] * u[:, 0])
+        first = along / speed < remaining / V_MAX + GIVE_WAY_MARGIN
+        return bool(np.any((along > 0) & (lateral < GIVE_WAY_LATERAL) & first))
+
+    def control(self, people: np.ndarray, dt: float, walkers: np.ndarray | None = None) -> None:
+        """One step along the path; ``people`` for the collision monitor, ``walkers`` (rows x,
+        y, vx, vy) for giving way."""
         v_want, w_want = 0.0, 0.0
         path = self.path
         if path is not None and len(path) >= 2:
@@ -220,6 +246,8 @@ class _Robot:
             w_want = float(np.clip(2.0 * err, -W_MAX, W_MAX))
             if abs(err) < 0.8:
                 v_want = min(V_MAX, 0.8 * remaining) * math.cos(err)
+            if walkers is not None and self.gives_way(walkers, rest[-1], remaining):
+                v_want = 0.0
         if v_want > 0 and self.blocked_ahead(people):
             v_want = 0.0
         self.v = float(np.clip(v_want, self.v - ACCEL * dt, self.v + ACCEL * dt))
@@ -412,7 +440,11 @@ def run_episode(
         if t < LOOK_AROUND:
             robot.yaw = math.remainder(robot.yaw + LOOK_SPEED * DT, math.tau)
         else:
-            robot.control(people, world.goal, DT)
+            if own:  # whom it tracks, at the velocities its tracker estimates
+                walkers = [[*tr.xy, *tr.vxy] for tr in tracks if tr.state == "confirmed"]
+            else:
+                walkers = [[*p.xy, *p.v] for p in world.people]
+            robot.control(people, DT, np.array(walkers, dtype=np.float64).reshape(-1, 4))
         world.step(DT, robot.xy, robot.velocity)
     m.duration = round((k + 1) * DT, 2)
     m.people_served = world.served

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from calib.records import Scan
-from sim.episode import ROBOT_RADIUS, _in_group, _Robot, proxemic_cost
+from sim.episode import ROBOT_RADIUS, V_MAX, _in_group, _Robot, proxemic_cost
 from sim.sensing import CameraModel, LaserModel
 from sim.world import (
     ENTER_CLEAR,
@@ -228,6 +228,41 @@ def test_collision_monitor_stops_for_someone_in_front_only():
     assert not robot.blocked_ahead(np.array([[gap + 0.05, 0.0]]))
     assert not robot.blocked_ahead(np.array([[0.5, 0.6]]))  # beside, passing
     assert not robot.blocked_ahead(np.array([[-0.5, 0.0]]))  # behind
+
+
+def test_the_robot_gives_way_to_someone_walking_to_its_path_end_first():
+    robot = _Robot((0.0, 0.0, 0.0))
+    end, left = np.array([2.0, 0.0]), 2.0  # 2 m of path left: 2 / 0.6 = 3.33 s away
+    # heading for it from 3 m at 1.2 m/s: there in 2.5 s
+    assert robot.gives_way(np.array([[2.0, 3.0, 0.0, -1.2]]), end, left)
+    # passing 0.9 m beside it: gives way; 1.1 m: does not
+    assert robot.gives_way(np.array([[2.9, 3.0, 0.0, -1.2]]), end, left)
+    assert not robot.gives_way(np.array([[3.1, 3.0, 0.0, -1.2]]), end, left)
+    # walking away from it, or too slow to walk (0.4 m/s), or standing: no
+    assert not robot.gives_way(np.array([[2.0, 3.0, 0.0, 1.2]]), end, left)
+    assert not robot.gives_way(np.array([[2.0, 1.0, 0.0, -0.4]]), end, left)
+    assert not robot.gives_way(np.array([[2.0, 1.0, 0.0, 0.0]]), end, left)
+    # there only after the robot (and its 1 s margin): from 6 m at 1.2 m/s is 5 s > 4.33 s
+    assert not robot.gives_way(np.array([[2.0, 6.0, 0.0, -1.2]]), end, left)
+    assert robot.gives_way(np.array([[2.0, 5.0, 0.0, -1.2]]), end, left)  # 4.17 s
+    # far from the end of its path (4 m or more) or at it, it drives on
+    assert not robot.gives_way(np.array([[2.0, 3.0, 0.0, -1.2]]), end, 4.0)
+    assert not robot.gives_way(np.array([[2.0, 3.0, 0.0, -1.2]]), end, 0.3)
+
+
+def test_giving_way_stops_the_robot_then_it_drives_on():
+    robot = _Robot((0.0, 0.0, 0.0))
+    robot.path = np.stack([np.linspace(0.0, 2.0, 21), np.zeros(21)], axis=1)
+    robot.v = V_MAX
+    newcomer = np.array([[2.0, 3.0, 0.0, -1.2]])
+    for _ in range(7):  # decelerates at 1 m/s² from 0.6 m/s: stopped after 0.6 s (+ rounding)
+        robot.control(np.zeros((0, 2)), 0.1, newcomer)
+    assert robot.v == 0.0
+    x = robot.xy[0]
+    assert x == pytest.approx(0.1 * (0.5 + 0.4 + 0.3 + 0.2 + 0.1))
+    standing = np.array([[2.0, 0.6, 0.0, 0.0]])  # arrived, standing beside the path
+    robot.control(np.zeros((0, 2)), 0.1, standing)
+    assert robot.v == pytest.approx(0.1) and robot.xy[0] > x
 
 
 @pytest.mark.parametrize("name", SCENARIOS)
