@@ -78,8 +78,8 @@ INFLATION = ROBOT_RADIUS + PERSON_RADIUS + 0.05  # [m]
 STOP_GAP = 0.35  # the collision monitor: free space kept in front of the robot [m]
 # giving way: with less than GIVE_WAY_REACH of path left, the robot waits while someone walking
 # (faster than WALKING) heads for the end of its path (passes within GIVE_WAY_LATERAL of it) and
-# gets there first (at least GIVE_WAY_MARGIN before the robot would): it does not race a
-# newcomer to the tail of a queue
+# would get there before the robot, or no more than GIVE_WAY_MARGIN after it (a tie goes to
+# them): it does not race a newcomer to the tail of a queue
 GIVE_WAY_REACH, GIVE_WAY_LATERAL, GIVE_WAY_MARGIN, WALKING = 4.0, 1.0, 1.0, 0.5  # m, m, s, m/s
 GOAL_REACHED = 0.35  # [m]
 NEAR = 0.45  # "within 0.45 m of someone": from the robot's footprint to a person's centre [m]
@@ -211,7 +211,8 @@ class _Robot:
 
     def gives_way(self, walkers: np.ndarray, end: np.ndarray, remaining: float) -> bool:
         """Whether someone walking (rows x, y, vx, vy, world frame) heads for ``end``, the end
-        of the robot's path ``remaining`` metres away, and gets there before it."""
+        of the robot's path ``remaining`` metres away, and gets there before it (or within
+        ``GIVE_WAY_MARGIN`` after it)."""
         if not GOAL_REACHED < remaining < GIVE_WAY_REACH:
             return False
         speed = np.linalg.norm(walkers[:, 2:], axis=1)
