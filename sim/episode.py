@@ -209,7 +209,8 @@ class _Robot:
         zone = (ahead > 0) & (ahead < ROBOT_RADIUS + PERSON_RADIUS + STOP_GAP)
         return bool(np.any(zone & (np.abs(side) < ROBOT_RADIUS + PERSON_RADIUS - 0.05)))
 
-    def gives_way(self, walkers: np.ndarray, end: np.ndarray, remaining: float) -> bool:
+    @staticmethod
+    def gives_way(walkers: np.ndarray, end: np.ndarray, remaining: float) -> bool:
         """Whether someone walking (rows x, y, vx, vy, world frame) heads for ``end``, the end
         of the robot's path ``remaining`` metres away, and gets there before it (or within
         ``GIVE_WAY_MARGIN`` after it)."""
@@ -227,7 +228,7 @@ class _Robot:
         first = along / speed < remaining / V_MAX + GIVE_WAY_MARGIN
         return bool(np.any((along > 0) & (lateral < GIVE_WAY_LATERAL) & first))
 
-    def control(self, people: np.ndarray, dt: float, walkers: np.ndarray | None = None) -> None:
+    def control(self, people: np.ndarray, dt: float, walkers: np.ndarray) -> None:
         """One step along the path; ``people`` for the collision monitor, ``walkers`` (rows x,
         y, vx, vy) for giving way."""
         v_want, w_want = 0.0, 0.0
@@ -247,7 +248,7 @@ class _Robot:
             w_want = float(np.clip(2.0 * err, -W_MAX, W_MAX))
             if abs(err) < 0.8:
                 v_want = min(V_MAX, 0.8 * remaining) * math.cos(err)
-            if walkers is not None and self.gives_way(walkers, rest[-1], remaining):
+            if self.gives_way(walkers, rest[-1], remaining):
                 v_want = 0.0
         if v_want > 0 and self.blocked_ahead(people):
             v_want = 0.0
