@@ -16,7 +16,9 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
+import threading
 from pathlib import Path
 
 import yaml
@@ -24,6 +26,7 @@ import yaml
 TRANSITIONS = ("configure", "activate", "deactivate", "cleanup", "shutdown")
 WAIT_S = 30.0
 CALL_S = 120.0  # configure loads the detector and the network
+TEARDOWN_S = 10.0
 
 
 def main() -> int:
@@ -84,13 +87,19 @@ def main() -> int:
             now = state() if step != "shutdown" or not ok else "finalized"
             failed |= not ok
             results.append({"step": step, "ok": ok, "state": now})
-            print(f"{step}: {'ok' if ok else 'FAILED'}, now {now}")
+            print(f"{step}: {'ok' if ok else 'FAILED'}, now {now}", flush=True)
     finally:
+        if args.json:  # before the teardown: the results are in whatever it does
+            args.json.write_text(json.dumps(results) + "\n")
+        # rclpy's teardown once hung after the last step (a test waited 300 s for this
+        # process): past TEARDOWN_S it is cut short, with the steps' exit status
+        code = 1 if failed else 0
+        watchdog = threading.Timer(TEARDOWN_S, os._exit, (code,))
+        watchdog.daemon = True  # a teardown that ends lets the process end at once
+        watchdog.start()
         node.destroy_node()
         rclpy.try_shutdown()
-    if args.json:
-        args.json.write_text(json.dumps(results) + "\n")
-    return 1 if failed else 0
+    return code
 
 
 if __name__ == "__main__":
