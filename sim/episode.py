@@ -26,6 +26,9 @@ pure pursuit at ≤ ``V_MAX`` behind a collision monitor: it does not drive on w
 stands in the stretch before it. Near the end of its path it gives way: it waits while someone
 it sees walking heads for that end and gets there first (a newcomer to the same queue), instead
 of racing them to it; then the map, with them standing, shows it the new end of the line.
+When its way to the service point clears (the head is called) within a few metres of it, it
+first looks back, a half turn on the spot: the people in line behind it walk up then, out of
+its sensors' view while it faces the counter.
 """
 
 from __future__ import annotations
@@ -50,6 +53,7 @@ __all__ = [
     "DT",
     "PIPELINE",
     "ROBOT_RADIUS",
+    "CutIns",
     "Episode",
     "FastPerception",
     "Metrics",
@@ -81,6 +85,12 @@ STOP_GAP = 0.35  # the collision monitor: free space kept in front of the robot 
 # would get there before the robot, or no more than GIVE_WAY_MARGIN after it (a tie goes to
 # them): it does not race a newcomer to the tail of a queue
 GIVE_WAY_REACH, GIVE_WAY_LATERAL, GIVE_WAY_MARGIN, WALKING = 4.0, 1.0, 1.0, 0.5  # m, m, s, m/s
+# looking back: when its way to the service point clears within LOOK_BACK_REACH of it, the
+# robot first turns a half turn on the spot (at W_MAX, toward the side the people it knows of
+# within LOOK_BACK_SIDE are on), for its laser and camera to sweep the way behind it, where the
+# people still in line walk up when the head is called (out of the laser's ±110° and the
+# camera's view while it faces the counter); not again within LOOK_BACK_EVERY of the last
+LOOK_BACK, LOOK_BACK_REACH, LOOK_BACK_EVERY, LOOK_BACK_SIDE = math.pi, 4.0, 8.0, 8.0
 GOAL_REACHED = 0.35  # [m]
 NEAR = 0.45  # "within 0.45 m of someone": from the robot's footprint to a person's centre [m]
 COLLISION = ROBOT_RADIUS + PERSON_RADIUS - 0.05  # centre distance of a collision [m]
@@ -189,6 +199,7 @@ class _Robot:
         self.v = 0.0
         self.w = 0.0
         self.path: np.ndarray | None = None  # world frame
+        self.turn = 0.0  # of a look back, still to turn on the spot [rad] (> 0: left)
 
     @property
     def pose(self) -> tuple[float, float, float]:
@@ -228,9 +239,28 @@ class _Robot:
         first = along / speed < remaining / V_MAX + GIVE_WAY_MARGIN
         return bool(np.any((along > 0) & (lateral < GIVE_WAY_LATERAL) & first))
 
+    def look_back(self, known: np.ndarray) -> None:
+        """Start a half turn on the spot, toward the side the ``known`` people (n, 2) within
+        ``LOOK_BACK_SIDE`` are on, on balance (their bearings summed; left when none)."""
+        d = known - self.xy
+        d = d[np.linalg.norm(d, axis=1) < LOOK_BACK_SIDE]
+        side = float(
+            np.sum(
+                np.remainder(np.arctan2(d[:, 1], d[:, 0]) - self.yaw + math.pi, math.tau) - math.pi
+            )
+        )
+        self.turn = math.copysign(LOOK_BACK, side if side else 1.0)
+
     def control(self, people: np.ndarray, dt: float, walkers: np.ndarray) -> None:
         """One step along the path; ``people`` for the collision monitor, ``walkers`` (rows x,
-        y, vx, vy) for giving way."""
+        y, vx, vy) for giving way. During a look back it stands (stopped at once, as the
+        collision monitor stops it) and turns."""
+        if self.turn:
+            step = math.copysign(min(abs(self.turn), W_MAX * dt), self.turn)
+            self.turn = 0.0 if abs(self.turn - step) < 1e-9 else self.turn - step
+            self.v, self.w = 0.0, step / dt
+            self.yaw = math.remainder(self.yaw + step, math.tau)
+            return
         v_want, w_want = 0.0, 0.0
         path = self.path
         if path is not None and len(path) >= 2:
@@ -259,6 +289,40 @@ class _Robot:
         self.w = w_want
         self.yaw = math.remainder(self.yaw + self.w * dt, math.tau)
         self.xy = self.xy + dt * self.velocity
+
+
+class CutIns:
+    """Whether the robot cut in: in line (``World.in_line``) with someone who waited there
+    before it more than ``TAIL_TOLERANCE`` behind it (farther from the service point).
+
+    "Before it" is before the step that brought it into line. Each step the robot moves first,
+    then the world (``World.step``): a newcomer who takes their place in that world step takes
+    it with the robot already standing there (their place in line is counted behind it), so
+    they did not wait before it. ``note`` is called before every world step."""
+
+    def __init__(self, world: World) -> None:
+        self.joined: set[int] = set()
+        self.waiting: set[int] | None = None  # who waited before the robot, once it is in line
+        self.note(world)
+
+    def note(self, world: World) -> None:
+        """Who has taken their place in line, before the world's next step."""
+        self.joined = {p.id for p in world.people if p.role == "queue" and p.joined is not None}
+
+    def check(self, world: World, robot_xy: np.ndarray) -> bool:
+        """Whether the robot at ``robot_xy`` stands in line ahead of someone who waited before
+        it."""
+        q = world.queue
+        if q is None or not world.in_line(robot_xy):
+            return False
+        if self.waiting is None:
+            self.waiting = self.joined
+        s_robot = float(q.arc(robot_xy)[1][0])
+        return any(
+            float(q.arc(p.xy)[1][0]) > s_robot + TAIL_TOLERANCE
+            for p in world.people
+            if p.id in self.waiting and not p.leaving
+        )
 
 
 class Perception(Protocol):
@@ -360,8 +424,8 @@ def run_episode(
     tracks: list[Track] = []
     m = Metrics(scenario, seed, condition)
     ep = Episode(m, world=world if record else None)
-    joined_at: float | None = None
-    waiting_before: set[int] = set()
+    cut_ins = CutIns(world)
+    clear_before, looked = False, -math.inf  # its way to the service point; the last look back
     cost = np.zeros((GRID.size, GRID.size), dtype=np.float32)
     steps = round(world.duration / DT)
     was_colliding: set[int] = set()
@@ -392,6 +456,28 @@ def run_episode(
                 cost = model.predict_grids(grid[None])[0]
             path = _plan_path(cost, *_obstacles(robot.xy, world, people), local_goal)
             robot.path = None if path is None else path + robot.xy
+            if world.queue is not None:  # its goal: its turn at the service point
+                clear = (
+                    robot.path is not None
+                    and float(np.linalg.norm(robot.path[-1] - world.goal)) < GOAL_REACHED
+                    and float(np.linalg.norm(world.goal - robot.xy)) < LOOK_BACK_REACH
+                )
+                if (
+                    clear
+                    and not clear_before
+                    and t >= LOOK_AROUND
+                    and not robot.turn
+                    and t - looked >= LOOK_BACK_EVERY
+                ):
+                    looked = t
+                    robot.look_back(
+                        np.array(
+                            [tr.xy for tr in tracks if tr.state in ("confirmed", "memory")]
+                        ).reshape(-1, 2)
+                        if own
+                        else people
+                    )
+                clear_before = clear
         # the norms, before the robot moves on
         dist = np.linalg.norm(people - robot.xy, axis=1) if len(people) else np.zeros(0)
         if len(dist):
@@ -407,20 +493,7 @@ def run_episode(
             if _in_group(robot.xy, members):
                 m.group_intrusion = True
                 m.group_time += DT
-        if world.queue is not None:
-            q = world.queue
-            if world.in_line(robot.xy):
-                if joined_at is None:
-                    joined_at = t
-                    waiting_before = {
-                        p.id for p in world.people if p.role == "queue" and p.joined is not None
-                    }
-                s_robot = float(q.arc(robot.xy)[1][0])
-                m.cut_in |= any(
-                    float(q.arc(p.xy)[1][0]) > s_robot + TAIL_TOLERANCE
-                    for p in world.people
-                    if p.id in waiting_before and not p.leaving
-                )
+        m.cut_in |= cut_ins.check(world, robot.xy)
         if record:
             step = {
                 "t": round(t, 2),
@@ -447,6 +520,7 @@ def run_episode(
             else:
                 walkers = [[*p.xy, *p.v] for p in world.people]
             robot.control(people, DT, np.array(walkers, dtype=np.float64).reshape(-1, 4))
+        cut_ins.note(world)
         world.step(DT, robot.xy, robot.velocity)
     m.duration = round((k + 1) * DT, 2)
     m.people_served = world.served

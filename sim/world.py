@@ -237,7 +237,9 @@ class World:
     def in_line(self, xy: np.ndarray, band: float = 0.65) -> bool:
         """Whether ``xy`` stands in the queue's line: within ``band`` of it and no farther back
         than a spacing and a metre behind the last one waiting."""
-        return self.queue is not None and self._in_line(xy, self._waiting()[1], band)
+        if self.queue is None or self.queue.arc(xy)[0][0] >= band:
+            return False  # off the line: who waits there need not be looked up
+        return self._in_line(xy, self._waiting()[1], band)
 
     def _waiting(self) -> tuple[list[Person], np.ndarray]:
         """The people who took their place in line, and their arc lengths along it."""

@@ -4,10 +4,12 @@ metrics are reproducible from the seed; the set's table and files; the command's
 from __future__ import annotations
 
 import json
+import math
 import subprocess
 import sys
 from dataclasses import asdict
 
+import numpy as np
 import pytest
 
 from sim.batch import episode_plan, run_set, summarise, table, write_set
@@ -45,7 +47,22 @@ def test_the_robot_waiting_near_the_counter_lets_the_served_person_finish(model)
     # done within 0.6 m of it (sim.world.SERVED; at 0.25 m it never got there: a timeout)
     m = run_episode("queue-side", 79, "ours-perception", model).metrics
     assert m.success and not m.cut_in and m.why == ""
-    assert m.people_served == 5 and m.time_to_goal < 30
+    assert m.people_served == 5 and m.time_to_goal < 35  # a 2.6 s look back included
+
+
+def test_looking_back_the_robot_lets_the_people_walking_up_behind_it_go_first(model):
+    # queue-front 372: the head is called while the robot waits beside the line near the
+    # counter, and the newcomers walk up behind it, out of its laser's and camera's view; it
+    # cut in on them before it looked back (2026-12-24, v10)
+    ep = run_episode("queue-front", 372, "ours-perception", model, record=True)
+    assert ep.metrics.success and not ep.metrics.cut_in
+    # the half turn: 27 steps standing, turning 0.12 rad each (W_MAX), after the first look around
+    pose = np.array([s["robot"] for s in ep.steps if s["t"] > 11.0])
+    turning = (np.abs(np.remainder(np.diff(pose[:, 2]) + math.pi, math.tau) - math.pi) > 0.119) & (
+        np.linalg.norm(np.diff(pose[:, :2], axis=0), axis=1) == 0.0
+    )
+    runs = np.diff(np.flatnonzero(np.diff(np.concatenate([[0], turning, [0]]))))[::2]
+    assert runs.max() >= 26
 
 
 def test_recorded_episode_has_its_steps_and_maps(model):

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from calib.records import Scan
-from sim.episode import ROBOT_RADIUS, V_MAX, _in_group, _Robot, proxemic_cost
+from sim.episode import ROBOT_RADIUS, V_MAX, CutIns, _in_group, _Robot, proxemic_cost
 from sim.sensing import CameraModel, LaserModel
 from sim.world import (
     ENTER_CLEAR,
@@ -134,6 +134,44 @@ def test_people_behind_the_robot_in_line_keep_behind_it():
     assert _arcs(w, behind) == pytest.approx(
         [(k + 3.4) * q.spacing for k in range(len(behind))], abs=0.02
     )
+
+
+def _line_with_a_newcomer(at):
+    """``queue-back`` 5 (3 waiting, spacing 1.57 m), no calls or arrivals, and a newcomer on
+    its way standing on the line ``at`` spacings behind the last one."""
+    w = make_world("queue-back", 5)
+    w.next_call = w.next_arrival = math.inf
+    q = w.queue
+    last = 3 * q.spacing
+    new = w.add("queue", q.at(last + at * q.spacing)[0], speed=1.2)
+    return w, new, last
+
+
+def test_a_cut_in_is_on_someone_who_waited_before_the_robot_stepped_into_line():
+    away = np.array([0.0, 5.0])
+    # the newcomer stands a spacing behind the last: its place, which it takes in the first
+    # step; then the robot steps in half a spacing behind the last, in front of it
+    w, new, last = _line_with_a_newcomer(1.0)
+    watch = CutIns(w)
+    _settle(w, 0.1, away)
+    assert new.joined is not None
+    robot = w.queue.at(last + 0.5 * w.queue.spacing)[0]
+    assert not watch.check(w, away)  # not in line: nothing to count
+    watch.note(w)
+    w.step(0.1, robot, np.zeros(2))
+    assert watch.check(w, robot)  # 0.78 m ahead of someone who was waiting: a cut-in
+    # the newcomer two spacings behind: the robot steps in first, so their place is behind it,
+    # one spacing back, where they stand already; they take it in the robot's step, after it
+    w, new, last = _line_with_a_newcomer(2.0)
+    watch = CutIns(w)
+    _settle(w, 0.1, away)
+    assert new.joined is None  # its place was a spacing ahead of it
+    robot = w.queue.at(last + 1.0 * w.queue.spacing)[0]
+    watch.note(w)
+    w.step(0.1, robot, np.zeros(2))
+    assert new.joined is not None and w.line(robot)[-2:] == [None, new]
+    assert not watch.check(w, robot)
+    assert watch.waiting == {p.id for p in w.people if p is not new}
 
 
 def test_a_newcomer_waits_until_nobody_stands_where_it_enters():
@@ -263,6 +301,30 @@ def test_giving_way_stops_the_robot_then_it_drives_on():
     standing = np.array([[2.0, 0.6, 0.0, 0.0]])  # arrived, standing beside the path
     robot.control(np.zeros((0, 2)), 0.1, standing)
     assert robot.v == pytest.approx(0.1) and robot.xy[0] > x
+
+
+def test_a_look_back_is_a_half_turn_on_the_spot_toward_the_people_it_knows():
+    robot = _Robot((1.0, 2.0, 0.0))
+    robot.v = 0.6
+    # bearings +45° and -71.6° (summed: -26.6°: the right); the third is beyond 8 m
+    known = np.array([[2.0, 3.0], [2.0, -1.0], [1.0, 11.0]])
+    robot.look_back(known)
+    assert robot.turn == -math.pi
+    path = np.array([[1.0 + 0.1 * k, 2.0] for k in range(30)])  # straight on, as before
+    robot.path = path
+    nobody = np.zeros((0, 4))
+    for _ in range(26):  # 26 steps of 0.12 rad, stopped where it stood
+        robot.control(np.zeros((0, 2)), 0.1, nobody)
+    assert robot.v == 0.0 and robot.xy.tolist() == [1.0, 2.0]
+    assert robot.yaw == pytest.approx(-26 * 0.12)
+    robot.control(np.zeros((0, 2)), 0.1, nobody)  # the last 0.0016 rad
+    assert robot.turn == 0.0 and abs(robot.yaw) == pytest.approx(math.pi)
+    robot.control(np.zeros((0, 2)), 0.1, nobody)  # then it turns back to its path
+    assert robot.w == pytest.approx(1.2) or robot.w == pytest.approx(-1.2)
+    # nobody known: to the left
+    robot = _Robot((0.0, 0.0, 0.0))
+    robot.look_back(np.zeros((0, 2)))
+    assert robot.turn == math.pi
 
 
 @pytest.mark.parametrize("name", SCENARIOS)
