@@ -26,9 +26,9 @@ pure pursuit at ≤ ``V_MAX`` behind a collision monitor: it does not drive on w
 stands in the stretch before it. Near the end of its path it gives way: it waits while someone
 it sees walking heads for that end and gets there first (a newcomer to the same queue), instead
 of racing them to it; then the map, with them standing, shows it the new end of the line.
-When its way to the service point clears (the head is called) within a few metres of it, it
-first looks back, a half turn on the spot: the people in line behind it walk up then, out of
-its sensors' view while it faces the counter.
+When its way to the service point clears (the head is called) within a few metres of it, a
+robot with its own sensors first looks back, a half turn on the spot: the people in line behind
+it walk up then, out of its sensors' view while it faces the counter.
 """
 
 from __future__ import annotations
@@ -456,7 +456,11 @@ def run_episode(
                 cost = model.predict_grids(grid[None])[0]
             path = _plan_path(cost, *_obstacles(robot.xy, world, people), local_goal)
             robot.path = None if path is None else path + robot.xy
-            if world.queue is not None:  # its goal: its turn at the service point
+            # its goal: its turn at a service point; with its own sensors it looks back (the
+            # truth sees who is behind it: a look back only delays it, and at the head of a
+            # line whose rest the map sees behind it the network's front of the line can hold
+            # it a metre short of the counter, ours-truth's 11 timeouts of 500)
+            if own and world.queue is not None:
                 clear = (
                     robot.path is not None
                     and float(np.linalg.norm(robot.path[-1] - world.goal)) < GOAL_REACHED
@@ -474,8 +478,6 @@ def run_episode(
                         np.array(
                             [tr.xy for tr in tracks if tr.state in ("confirmed", "memory")]
                         ).reshape(-1, 2)
-                        if own
-                        else people
                     )
                 clear_before = clear
         # the norms, before the robot moves on
