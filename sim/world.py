@@ -237,9 +237,7 @@ class World:
     def in_line(self, xy: np.ndarray, band: float = 0.65) -> bool:
         """Whether ``xy`` stands in the queue's line: within ``band`` of it and no farther back
         than a spacing and a metre behind the last one waiting."""
-        if self.queue is None or self.queue.arc(xy)[0][0] >= band:
-            return False  # off the line: who waits there need not be looked up
-        return self._in_line(xy, self._waiting()[1], band)
+        return self.queue is not None and self._in_line(xy, None, band)
 
     def _waiting(self) -> tuple[list[Person], np.ndarray]:
         """The people who took their place in line, and their arc lengths along it."""
@@ -248,11 +246,17 @@ class World:
         xy = np.array([p.xy for p in waiting]).reshape(-1, 2)
         return waiting, self.queue.arc(xy)[1] if waiting else np.zeros(0)
 
-    def _in_line(self, xy: np.ndarray, arcs: np.ndarray, band: float = 0.65) -> bool:
+    def _in_line(self, xy: np.ndarray, arcs: np.ndarray | None, band: float = 0.65) -> bool:
+        """``in_line`` with the waiting people's arcs (None: looked up only when ``xy`` is
+        within ``band`` of the line)."""
         assert self.queue is not None
         d, s = self.queue.arc(xy)
+        if d[0] >= band:
+            return False
+        if arcs is None:
+            arcs = self._waiting()[1]
         last = float(arcs.max()) if len(arcs) else 0.0
-        return bool(d[0] < band and s[0] <= last + self.queue.spacing + 1.0)
+        return bool(s[0] <= last + self.queue.spacing + 1.0)
 
     # --- time -----------------------------------------------------------------------------
 

@@ -319,8 +319,8 @@ def test_a_look_back_is_a_half_turn_on_the_spot_toward_the_people_it_knows():
     assert robot.yaw == pytest.approx(-26 * 0.12)
     robot.control(np.zeros((0, 2)), 0.1, nobody)  # the last 0.0016 rad
     assert robot.turn == 0.0 and abs(robot.yaw) == pytest.approx(math.pi)
-    robot.control(np.zeros((0, 2)), 0.1, nobody)  # then it turns back to its path
-    assert robot.w == pytest.approx(1.2) or robot.w == pytest.approx(-1.2)
+    robot.control(np.zeros((0, 2)), 0.1, nobody)  # then it turns back to its path first
+    assert abs(robot.w) == pytest.approx(1.2) and robot.v == 0.0
     # nobody known: to the left
     robot = _Robot((0.0, 0.0, 0.0))
     robot.look_back(np.zeros((0, 2)))
