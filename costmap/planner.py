@@ -70,7 +70,9 @@ def _graph(flat: np.ndarray, blocked: np.ndarray, cfg: PlannerConfig, n: int) ->
     cost, k_cost = flat.reshape(n, n), cfg.cost_weight * 0.5
     free = ~blocked.reshape(n, n)
     weight = np.full((n, n, 8), np.inf)
-    for k, (dr, dc) in enumerate(_STEPS):
+    # a step and its reverse (``_STEPS[7 - k]``) join the same two cells, beside the same two:
+    # one weight for both
+    for k, (dr, dc) in enumerate(_STEPS[:4]):
         a = (slice(max(0, -dr), n - max(0, dr)), slice(max(0, -dc), n - max(0, dc)))
         b = (
             slice(max(0, -dr) + dr, n - max(0, dr) + dr),
@@ -80,8 +82,9 @@ def _graph(flat: np.ndarray, blocked: np.ndarray, cfg: PlannerConfig, n: int) ->
         if dr and dc:  # no corner cutting: one of the two cells beside the step is free
             ok &= free[b[0], a[1]] | free[a[0], b[1]]
         length = np.sqrt(2.0) if dr and dc else 1.0
-        w = length * (1.0 + k_cost * (cost[a] + cost[b]))
-        weight[a[0], a[1], k] = np.where(ok, w, np.inf)
+        w = np.where(ok, length * (1.0 + k_cost * (cost[a] + cost[b])), np.inf)
+        weight[a[0], a[1], k] = w
+        weight[b[0], b[1], 7 - k] = w
     indices, indptr = _slots(n)
     return csr_matrix((weight.ravel(), indices, indptr), shape=(n * n, n * n))
 

@@ -145,11 +145,27 @@ def proxemic_cost(people_xy: np.ndarray) -> np.ndarray:
     return cost.reshape(GRID.size, GRID.size)
 
 
+class _Walls:
+    """The walls, grown by the robot's radius, in the grid around the robot at ``xy``; found
+    again only when it has moved (it stands still while it waits in line)."""
+
+    def __init__(self, world: World) -> None:
+        self.world = world
+        self.xy: np.ndarray | None = None
+        self.mask = np.zeros((GRID.size, GRID.size), dtype=bool)
+
+    def __call__(self, xy: np.ndarray) -> np.ndarray:
+        if self.xy is None or not np.array_equal(self.xy, xy):
+            self.xy = xy.copy()
+            lattice = self.world.wall_distance_lattice(_XS + xy[0], _YS + xy[1])
+            self.mask = lattice < ROBOT_RADIUS + 0.05
+        return self.mask
+
+
 def _obstacles(
-    robot_xy: np.ndarray, world: World, people: np.ndarray
+    robot_xy: np.ndarray, walls: np.ndarray, people: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Walls (grown by the robot's radius) and people (discs of ``INFLATION``) in the grid."""
-    walls = world.wall_distance_lattice(_XS + robot_xy[0], _YS + robot_xy[1]) < ROBOT_RADIUS + 0.05
+    """``walls`` in the grid (``_Walls``) and people (discs of ``INFLATION``) in the grid."""
     blocked = np.zeros_like(walls)
     near = people[np.linalg.norm(people - robot_xy, axis=1) < 10.0] - robot_xy
     if len(near):
@@ -317,12 +333,11 @@ class CutIns:
             return False
         if self.waiting is None:
             self.waiting = self.joined
+        behind = [p.xy for p in world.people if p.id in self.waiting and not p.leaving]
+        if not behind:
+            return False
         s_robot = float(q.arc(robot_xy)[1][0])
-        return any(
-            float(q.arc(p.xy)[1][0]) > s_robot + TAIL_TOLERANCE
-            for p in world.people
-            if p.id in self.waiting and not p.leaving
-        )
+        return bool(np.any(q.arc(np.array(behind))[1] > s_robot + TAIL_TOLERANCE))
 
 
 class Perception(Protocol):
@@ -425,6 +440,7 @@ def run_episode(
     m = Metrics(scenario, seed, condition)
     ep = Episode(m, world=world if record else None)
     cut_ins = CutIns(world)
+    walls = _Walls(world)
     clear_before, looked = False, -math.inf  # its way to the service point; the last look back
     cost = np.zeros((GRID.size, GRID.size), dtype=np.float32)
     steps = round(world.duration / DT)
@@ -454,7 +470,7 @@ def run_episode(
                     ).reshape(-1, 2)
                 grid = rasterize(seen - robot.xy, local_goal if in_grid else None)
                 cost = model.predict_grids(grid[None])[0]
-            path = _plan_path(cost, *_obstacles(robot.xy, world, people), local_goal)
+            path = _plan_path(cost, *_obstacles(robot.xy, walls(robot.xy), people), local_goal)
             robot.path = None if path is None else path + robot.xy
             # its goal: its turn at a service point; with its own sensors it looks back (the
             # truth sees who is behind it: a look back only delays it, and at the head of a

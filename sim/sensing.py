@@ -146,10 +146,22 @@ class LaserModel:
         if len(walls):
             r = np.minimum(r, _ray_segments(o, d, walls))
         for c in np.asarray(people, dtype=np.float64).reshape(-1, 2):
-            r = np.minimum(r, ray_circle(o, d, c, LEG_RADIUS))
+            if _in_view(c - o, pose[2], self.half_angle):
+                r = np.minimum(r, ray_circle(o, d, c, LEG_RADIUS))
         r = r + rng.normal(0.0, self.sigma, size=n)
         r = np.where(r > self.range_max, np.inf, r).astype(np.float32)
         return Scan(stamp_ns, "base_laser_link", a_min, self.step, r, 0.05, self.range_max), tf
+
+
+def _in_view(rel: np.ndarray, yaw: float, half_angle: float) -> bool:
+    """Whether a person's legs at ``rel`` from the laser can meet a ray within ``half_angle``
+    of ``yaw`` (with a little to spare); legs around the laser meet none (the ray starts
+    inside them)."""
+    rho = math.hypot(rel[0], rel[1])
+    if rho <= LEG_RADIUS:
+        return False
+    off = abs(math.remainder(math.atan2(rel[1], rel[0]) - yaw, math.tau))
+    return off <= half_angle + math.asin(LEG_RADIUS / rho) + 0.01
 
 
 def _ray_segments(o: np.ndarray, d: np.ndarray, walls: np.ndarray) -> np.ndarray:

@@ -238,6 +238,29 @@ def test_laser_ranges_to_a_wall_and_a_leg():
     assert tf.translation[:2].tolist() == pytest.approx([0.202, 0.0])
 
 
+def test_legs_just_outside_the_laser_field_still_meet_its_last_ray_and_legs_behind_none():
+    laser = LaserModel(sigma=0.0)
+    no_walls = np.zeros((0, 2, 2))
+    # the laser at the origin (the base 0.202 m behind it); legs 2 m away at 111° from its
+    # axis: their 0.15 m radius reaches 4.3° either side, over the last ray at 110°
+    o = np.array([0.202, 0.0])
+    edge = o + 2.0 * np.array([math.cos(math.radians(111.0)), math.sin(math.radians(111.0))])
+    behind = o + np.array([-2.0, 0.0])
+    scan, _ = laser.scan(
+        np.array([edge, behind]), no_walls, (0.0, 0.0, 0.0), 7, np.random.default_rng(0)
+    )
+    hit = np.flatnonzero(np.isfinite(scan.ranges))
+    assert hit.max() == len(scan.ranges) - 1  # the last ray, at +110°, meets the edge legs
+    assert scan.ranges[-1] == pytest.approx(
+        2.0 * math.cos(math.radians(1.0))
+        - math.sqrt(0.15**2 - (2.0 * math.sin(math.radians(1.0))) ** 2),
+        abs=1e-5,
+    )
+    assert hit.min() > len(scan.ranges) // 2  # nothing on the right: those behind meet no ray
+    alone, _ = laser.scan(edge[None], no_walls, (0.0, 0.0, 0.0), 7, np.random.default_rng(0))
+    np.testing.assert_array_equal(scan.ranges, alone.ranges)
+
+
 def test_group_hull_and_pair_segment():
     trio = np.array([[0.0, 0.0], [2.0, 0.0], [1.0, 2.0]])
     assert _in_group(np.array([1.0, 0.5]), trio)
