@@ -383,17 +383,22 @@ def _cmd_sim(args: argparse.Namespace) -> int:
             plan, out, jobs=args.jobs or len(os.sched_getaffinity(0)), progress=not args.quiet
         )
     seconds = time.perf_counter() - t0
+    from hw import cpu_info
+
+    cpu = cpu_info().describe()  # a set's time differs between CPU classes
     meta = {
         "command": "socialnav " + " ".join(shlex.quote(a) for a in sys.argv[1:]),
         "episodes": args.episodes,
         "scenarios": scenarios,
         "seed": args.seed,
         "seconds": round(seconds, 1),
+        "cpu": cpu,
     }
     write_set(rows, out, meta)
     print(table(summarise(rows)))
     print(
-        f"{len(rows)} episodes in {seconds:.0f} s; {out / 'summary.json'}, {out / 'episodes.jsonl'}"
+        f"{len(rows)} episodes in {seconds:.0f} s ({cpu}); {out / 'summary.json'}, "
+        f"{out / 'episodes.jsonl'}"
     )
     return 0
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 import subprocess
 import sys
 from dataclasses import asdict
@@ -188,7 +189,16 @@ def test_command_keeps_an_earlier_set_unless_forced(tmp_path):
             timeout=300,
         )
 
-    assert sim().returncode == 0
+    first = sim()
+    assert first.returncode == 0
+    from hw import cpu_info
+
+    # the time of a set, with the CPU it ran on
+    cpu = cpu_info().describe()
+    assert json.loads((tmp_path / "summary.json").read_text())["cpu"] == cpu
+    assert re.fullmatch(
+        rf"1 episodes in \d+ s \({re.escape(cpu)}\); .*", first.stdout.splitlines()[-1]
+    )
     rows = (tmp_path / "episodes.jsonl").read_bytes()
     again = sim("--seed", "7")
     assert again.returncode == 2
