@@ -308,7 +308,7 @@ class _Robot:
 
 
 class CutIns:
-    """Whether the robot cut in: in line (``World.in_line``) with someone who waited there
+    """Whether the robot cut in: in line (``World.place_in_line``) with someone who waited there
     before it more than ``TAIL_TOLERANCE`` behind it (farther from the service point).
 
     "Before it" is before the step that brought it into line. Each step the robot moves first,
@@ -328,16 +328,16 @@ class CutIns:
     def check(self, world: World, robot_xy: np.ndarray) -> bool:
         """Whether the robot at ``robot_xy`` stands in line ahead of someone who waited before
         it."""
-        q = world.queue
-        if q is None or not world.in_line(robot_xy):
+        s_robot = world.place_in_line(robot_xy)
+        if s_robot is None:
             return False
         if self.waiting is None:
             self.waiting = self.joined
         behind = [p.xy for p in world.people if p.id in self.waiting and not p.leaving]
         if not behind:
             return False
-        s_robot = float(q.arc(robot_xy)[1][0])
-        return bool(np.any(q.arc(np.array(behind))[1] > s_robot + TAIL_TOLERANCE))
+        assert world.queue is not None  # the robot has a place in its line
+        return bool(np.any(world.queue.arc(np.array(behind))[1] > s_robot + TAIL_TOLERANCE))
 
 
 class Perception(Protocol):
@@ -490,11 +490,7 @@ def run_episode(
                     and t - looked >= LOOK_BACK_EVERY
                 ):
                     looked = t
-                    robot.look_back(
-                        np.array(
-                            [tr.xy for tr in tracks if tr.state in ("confirmed", "memory")]
-                        ).reshape(-1, 2)
-                    )
+                    robot.look_back(seen)  # the tracks the map was made of
                 clear_before = clear
         # the norms, before the robot moves on
         dist = np.linalg.norm(people - robot.xy, axis=1) if len(people) else np.zeros(0)

@@ -228,16 +228,18 @@ class World:
             return []
         waiting, arcs = self._waiting()
         entries: list[tuple[float, Person | None]] = list(zip(arcs.tolist(), waiting))
-        if robot_xy is not None and self._in_line(robot_xy, arcs):
-            entries.append((float(self.queue.arc(robot_xy)[1][0]), None))
+        place = None if robot_xy is None else self._place_in_line(robot_xy, arcs)
+        if place is not None:
+            entries.append((place, None))
         # the served person walks on to the service point: first whatever their arc
         entries.sort(key=lambda e: (not (e[1] is not None and e[1].leaving), e[0]))
         return [p for _, p in entries]
 
-    def in_line(self, xy: np.ndarray, band: float = 0.65) -> bool:
-        """Whether ``xy`` stands in the queue's line: within ``band`` of it and no farther back
-        than a spacing and a metre behind the last one waiting."""
-        return self.queue is not None and self._in_line(xy, None, band)
+    def place_in_line(self, xy: np.ndarray, band: float = 0.65) -> float | None:
+        """The arc length along the queue's line of ``xy`` when it stands in line: within
+        ``band`` of the line and no farther back than a spacing and a metre behind the last one
+        waiting; None when it does not."""
+        return None if self.queue is None else self._place_in_line(xy, None, band)
 
     def _waiting(self) -> tuple[list[Person], np.ndarray]:
         """The people who took their place in line, and their arc lengths along it."""
@@ -246,17 +248,19 @@ class World:
         xy = np.array([p.xy for p in waiting]).reshape(-1, 2)
         return waiting, self.queue.arc(xy)[1] if waiting else np.zeros(0)
 
-    def _in_line(self, xy: np.ndarray, arcs: np.ndarray | None, band: float = 0.65) -> bool:
-        """``in_line`` with the waiting people's arcs (None: looked up only when ``xy`` is
-        within ``band`` of the line)."""
+    def _place_in_line(
+        self, xy: np.ndarray, arcs: np.ndarray | None, band: float = 0.65
+    ) -> float | None:
+        """``place_in_line`` with the waiting people's arcs (None: looked up only when ``xy``
+        is within ``band`` of the line)."""
         assert self.queue is not None
         d, s = self.queue.arc(xy)
         if d[0] >= band:
-            return False
+            return None
         if arcs is None:
             arcs = self._waiting()[1]
         last = float(arcs.max()) if len(arcs) else 0.0
-        return bool(s[0] <= last + self.queue.spacing + 1.0)
+        return float(s[0]) if s[0] <= last + self.queue.spacing + 1.0 else None
 
     # --- time -----------------------------------------------------------------------------
 
