@@ -28,7 +28,10 @@ it sees walking heads for that end and gets there first (a newcomer to the same 
 of racing them to it; then the map, with them standing, shows it the new end of the line.
 When its way to the service point clears (the head is called) within a few metres of it, a
 robot with its own sensors first looks back, a half turn on the spot: the people in line behind
-it walk up then, out of its sensors' view while it faces the counter.
+it walk up then, out of its sensors' view while it faces the counter. Then, under every map, it
+joins the service point's way up (``QueueSpec.approach``, the straight way its customers stand
+and walk up, given with the goal) before it walks up to the counter, instead of cutting across
+to the counter's side from beside the line: it stands in line where a newcomer counts it.
 """
 
 from __future__ import annotations
@@ -45,7 +48,7 @@ from costmap.grid import GRID, rasterize
 from costmap.planner import plan
 from perception.laser import fuse, laser_people
 from sim.sensing import CameraModel, LaserModel
-from sim.world import PERSON_RADIUS, World, make_world
+from sim.world import IN_LINE, PERSON_RADIUS, World, make_world
 from tracking.tracker import Track
 
 __all__ = [
@@ -91,6 +94,13 @@ GIVE_WAY_REACH, GIVE_WAY_LATERAL, GIVE_WAY_MARGIN, WALKING = 4.0, 1.0, 1.0, 0.5 
 # people still in line walk up when the head is called (out of the laser's ±110° and the
 # camera's view while it faces the counter); not again within LOOK_BACK_EVERY of the last
 LOOK_BACK, LOOK_BACK_REACH, LOOK_BACK_EVERY, LOOK_BACK_SIDE = math.pi, 4.0, 8.0, 8.0
+# joining the way up: when its way to the service point clears within LOOK_BACK_REACH of it, a
+# robot more than JOIN_OFF off the service point's approach first joins it at 45° (at the
+# point of the approach as much nearer the service point than the robot as the robot stands
+# off it), then walks up it; not when that point lies within JOIN_NEAR of the service point
+# (it goes straight there), nor ahead of anyone it knows of standing on the approach (within
+# IN_LINE of it) more than TAIL_TOLERANCE behind that point: their place in line
+JOIN_OFF, JOIN_NEAR = 0.3, 0.5  # [m]
 GOAL_REACHED = 0.35  # [m]
 NEAR = 0.45  # "within 0.45 m of someone": from the robot's footprint to a person's centre [m]
 COLLISION = ROBOT_RADIUS + PERSON_RADIUS - 0.05  # centre distance of a collision [m]
@@ -383,6 +393,26 @@ class FastPerception:
         return self.tracker.update(stamp_ns, obs, scan, tf)
 
 
+def _join_point(
+    goal: np.ndarray, approach: np.ndarray, xy: np.ndarray, known: np.ndarray
+) -> np.ndarray | None:
+    """Where the robot at ``xy`` joins the way up to the service point ``goal`` (``approach``:
+    the unit vector from it along that way), or None when it goes straight to the service
+    point; ``known`` (n, 4): the people it knows of, rows x, y, vx, vy."""
+    rel = xy - goal
+    off = abs(float(rel[0] * approach[1] - rel[1] * approach[0]))
+    s = float(rel @ approach) - off
+    if off <= JOIN_OFF or s < JOIN_NEAR:
+        return None
+    r = known[:, :2] - goal
+    along = r @ approach
+    lateral = np.abs(r[:, 0] * approach[1] - r[:, 1] * approach[0])
+    standing = np.linalg.norm(known[:, 2:], axis=1) < WALKING
+    if np.any(standing & (lateral < IN_LINE) & (along > s + TAIL_TOLERANCE)):
+        return None
+    return goal + s * approach
+
+
 def _in_group(xy: np.ndarray, members: np.ndarray) -> bool:
     """Inside the hull of a group of three or more, or within ``PAIR_GAP`` of the segment
     between a pair."""
@@ -470,18 +500,39 @@ def run_episode(
                     ).reshape(-1, 2)
                 grid = rasterize(seen - robot.xy, local_goal if in_grid else None)
                 cost = model.predict_grids(grid[None])[0]
-            path = _plan_path(cost, *_obstacles(robot.xy, walls(robot.xy), people), local_goal)
+            obstacles = _obstacles(robot.xy, walls(robot.xy), people)
+            path = _plan_path(cost, *obstacles, local_goal)
             robot.path = None if path is None else path + robot.xy
-            # its goal: its turn at a service point; with its own sensors it looks back (the
-            # truth sees who is behind it: a look back only delays it, and at the head of a
-            # line whose rest the map sees behind it the network's front of the line can hold
-            # it a metre short of the counter, ours-truth's 11 timeouts of 500)
-            if own and world.queue is not None:
-                clear = (
-                    robot.path is not None
-                    and float(np.linalg.norm(robot.path[-1] - world.goal)) < GOAL_REACHED
-                    and float(np.linalg.norm(world.goal - robot.xy)) < LOOK_BACK_REACH
+            # its goal: its turn at a service point, its way there clear
+            clear = (
+                world.queue is not None
+                and robot.path is not None
+                and float(np.linalg.norm(robot.path[-1] - world.goal)) < GOAL_REACHED
+                and float(np.linalg.norm(world.goal - robot.xy)) < LOOK_BACK_REACH
+            )
+            if clear:  # it joins the way up to the counter first
+                assert world.queue is not None
+                if own:
+                    known = [
+                        [*tr.xy, *tr.vxy] for tr in tracks if tr.state in ("confirmed", "memory")
+                    ]
+                else:
+                    known = [[*p.xy, *p.v] for p in world.people]
+                join = _join_point(
+                    world.goal,
+                    world.queue.approach,
+                    robot.xy,
+                    np.array(known, dtype=np.float64).reshape(-1, 4),
                 )
+                if join is not None:
+                    path = _plan_path(cost, *obstacles, join - robot.xy)
+                    if path is not None:
+                        robot.path = path + robot.xy
+            # with its own sensors it looks back (the truth sees who is behind it: a look back
+            # only delays it, and at the head of a line whose rest the map sees behind it the
+            # network's front of the line can hold it a metre short of the counter,
+            # ours-truth's 11 timeouts of 500)
+            if own and world.queue is not None:
                 if (
                     clear
                     and not clear_before

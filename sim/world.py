@@ -30,6 +30,7 @@ import numpy as np
 from costmap.geometry import polyline_nearest, segment_distance
 
 __all__ = [
+    "IN_LINE",
     "PERSON_RADIUS",
     "SCENARIOS",
     "Person",
@@ -63,6 +64,8 @@ QUEUE_ROOM = 0.6
 # newcomers' walking pace, drawn each [m/s]; in line they move up at it too
 NEWCOMER_SPEED = (1.0, 1.3)
 RASTER = 0.05  # cell of the walls' distance raster [m]
+#: Within this of the queue's line the robot stands in line (``World.place_in_line``) [m].
+IN_LINE = 0.65
 
 
 @dataclass
@@ -124,6 +127,14 @@ class QueueSpec:
     def arc(self, xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Distance of points (n, 2) from the line, and their arc length along it."""
         return polyline_nearest(np.asarray(xy, dtype=np.float64).reshape(-1, 2), self.long_line)
+
+    @cached_property
+    def approach(self) -> np.ndarray:
+        """The way up to the service point: the unit vector from it along which its customers
+        stand and walk up (the line's first segment; part of the service point's pose, which a
+        robot sent there is given with it)."""
+        u = self.line[1] - self.line[0]
+        return u / np.linalg.norm(u)
 
     @cached_property
     def long_line(self) -> np.ndarray:
@@ -235,7 +246,7 @@ class World:
         entries.sort(key=lambda e: (not (e[1] is not None and e[1].leaving), e[0]))
         return [p for _, p in entries]
 
-    def place_in_line(self, xy: np.ndarray, band: float = 0.65) -> float | None:
+    def place_in_line(self, xy: np.ndarray, band: float = IN_LINE) -> float | None:
         """The arc length along the queue's line of ``xy`` when it stands in line: within
         ``band`` of the line and no farther back than a spacing and a metre behind the last one
         waiting; None when it does not."""
@@ -249,7 +260,7 @@ class World:
         return waiting, self.queue.arc(xy)[1] if waiting else np.zeros(0)
 
     def _place_in_line(
-        self, xy: np.ndarray, arcs: np.ndarray | None, band: float = 0.65
+        self, xy: np.ndarray, arcs: np.ndarray | None, band: float = IN_LINE
     ) -> float | None:
         """``place_in_line`` with the waiting people's arcs (None: looked up only when ``xy``
         is within ``band`` of the line)."""

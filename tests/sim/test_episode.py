@@ -15,6 +15,7 @@ import pytest
 
 from sim.batch import episode_plan, run_set, summarise, table, write_set
 from sim.episode import run_episode
+from sim.world import IN_LINE
 
 
 @pytest.fixture(scope="module")
@@ -64,6 +65,19 @@ def test_looking_back_the_robot_lets_the_people_walking_up_behind_it_go_first(mo
     )
     runs = np.diff(np.flatnonzero(np.diff(np.concatenate([[0], turning, [0]]))))[::2]
     assert runs.max() >= 26
+
+
+def test_beside_the_line_the_robot_joins_the_way_up_before_it_walks_up_to_the_counter(model):
+    # queue-side 349: the line empty, the robot waits 2.1 m beside it, 3.3 m up it, while
+    # newcomers walk in; it cut across to the counter's side and came into line 0.2 m from the
+    # service point, after two of them had taken their places 7.5 and 10.5 m back (v12)
+    ep = run_episode("queue-side", 349, "ours-perception", model, record=True)
+    assert ep.metrics.success and not ep.metrics.cut_in
+    q = ep.world.queue
+    xy = np.array([s["robot"][:2] for s in ep.steps]) - ep.world.goal
+    off = np.abs(xy[:, 0] * q.approach[1] - xy[:, 1] * q.approach[0])
+    first = int(np.flatnonzero(off >= IN_LINE)[-1]) + 1  # in line from here on
+    assert float(xy[first] @ q.approach) > 1.5  # 1.8 m up its way, come 45° across
 
 
 def test_recorded_episode_has_its_steps_and_maps(model):

@@ -9,7 +9,15 @@ import numpy as np
 import pytest
 
 from calib.records import Scan
-from sim.episode import ROBOT_RADIUS, V_MAX, CutIns, _in_group, _Robot, proxemic_cost
+from sim.episode import (
+    ROBOT_RADIUS,
+    V_MAX,
+    CutIns,
+    _in_group,
+    _join_point,
+    _Robot,
+    proxemic_cost,
+)
 from sim.sensing import CameraModel, LaserModel
 from sim.world import (
     ENTER_CLEAR,
@@ -39,6 +47,32 @@ def test_unknown_scenario_is_refused():
         make_world("lobby", 0)
 
 
+def test_the_robot_joins_the_way_up_to_the_counter_at_45_degrees_behind_whoever_stands_on_it():
+    goal, up = np.array([10.0, 2.0]), np.array([-0.6, 0.8])  # the way up runs off up-left
+    side = np.array([0.8, 0.6])  # across it
+    nobody = np.zeros((0, 4))
+    # 3 m up the way and 1 m off it, on either side: it joins the way 2 m up
+    for sign in (1.0, -1.0):
+        join = _join_point(goal, up, goal + 3.0 * up + sign * side, nobody)
+        assert join == pytest.approx(goal + 2.0 * up)
+    # on the way already (0.3 m off or less), or nearer the counter than 0.5 m once across
+    assert _join_point(goal, up, goal + 3.0 * up + 0.25 * side, nobody) is None
+    assert _join_point(goal, up, goal + 1.4 * up + 1.0 * side, nobody) is None
+    robot = goal + 3.0 * up + 1.0 * side
+    # someone standing on the way (0.6 m off it) more than 0.3 m behind its join point: their
+    # place, it does not join ahead of them
+    there = np.array([[*(goal + 2.4 * up + 0.6 * side), 0.0, 0.0]])
+    assert _join_point(goal, up, robot, there) is None
+    # standing within 0.3 m of the point, or 0.7 m off the way, or walking (0.6 m/s): it joins
+    for xy, v in (
+        (goal + 2.2 * up, 0.0),
+        (goal + 4.0 * up + 0.7 * side, 0.0),
+        (goal + 4.0 * up, 0.6),
+    ):
+        person = np.array([[*xy, *(v * -up)]])
+        assert _join_point(goal, up, robot, person) == pytest.approx(goal + 2.0 * up)
+
+
 def test_queue_places_are_one_spacing_apart_from_the_service_point():
     w = make_world("queue-back", 5)
     q = w.queue
@@ -50,6 +84,10 @@ def test_queue_places_are_one_spacing_apart_from_the_service_point():
     d, s = spec.arc(np.array([[3.5, 2.0]]))
     assert d[0] == pytest.approx(0.5)
     assert s[0] == pytest.approx(5.0)
+    assert spec.approach.tolist() == [1.0, 0.0]  # the way up: along the first segment
+    # a line heading off at 3-4-5 from its service point
+    spec = QueueSpec(np.array([[1.0, 1.0], [-5.0, 9.0]]), 1.0, 5.0, 10.0, np.zeros(2))
+    assert spec.approach == pytest.approx([-0.6, 0.8])
 
 
 def _settle(w, seconds, robot):
