@@ -18,6 +18,11 @@ from pathlib import Path
 
 import numpy as np
 
+from sim.world import IN_LINE, SCENARIOS
+
+#: The scenarios with a queue, which ``record`` takes.
+QUEUE_SCENARIOS = tuple(s for s in SCENARIOS if s not in ("groups", "corridor"))
+
 
 def record(scenario: str, seed: int, out: Path) -> None:
     import torch
@@ -27,7 +32,7 @@ def record(scenario: str, seed: int, out: Path) -> None:
     from sim.episode import run_episode
 
     ep = run_episode(scenario, seed, "ours-perception", load_model(threads=1), record=True)
-    assert ep.world is not None and ep.world.queue is not None, f"{scenario} has no queue"
+    assert ep.world is not None and ep.world.queue is not None  # QUEUE_SCENARIOS only
     steps = [{k: v for k, v in s.items() if k != "cost"} for s in ep.steps]
     q = ep.world.queue
     out.write_text(
@@ -44,21 +49,21 @@ def record(scenario: str, seed: int, out: Path) -> None:
     )
 
 
-def plot(files: list[Path], titles: list[str], out: Path) -> None:
+def plot(episodes: list[dict], titles: list[str], out: Path) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(1, len(files), figsize=(5.2 * len(files), 4.6), squeeze=False)
-    for ax, f, title in zip(axes[0], files, titles):
-        ep = json.loads(f.read_text())
+    n = len(episodes)
+    fig, axes = plt.subplots(1, n, figsize=(5.2 * n, 4.6), squeeze=False)
+    for ax, ep, title in zip(axes[0], episodes, titles):
         line = np.array(ep["line"])
         goal, u = line[0], (line[1] - line[0]) / np.linalg.norm(line[1] - line[0])
         robot = np.array([s["robot"][:2] for s in ep["steps"]])
         rel = robot - goal
         off = np.abs(rel[:, 0] * u[1] - rel[:, 1] * u[0])
-        outside = np.flatnonzero(off >= 0.65)
+        outside = np.flatnonzero(off >= IN_LINE)
         k = int(outside[-1]) + 1 if len(outside) else 0
         k = min(k, len(robot) - 1)
         for w in ep["walls"]:
@@ -89,7 +94,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     sub = ap.add_subparsers(dest="cmd", required=True)
     r = sub.add_parser("record")
-    r.add_argument("scenario")
+    r.add_argument("scenario", choices=QUEUE_SCENARIOS)
     r.add_argument("seed", type=int)
     r.add_argument("out", type=Path)
     p = sub.add_parser("plot")
@@ -98,10 +103,23 @@ def main() -> None:
     p.add_argument("--out", type=Path, required=True)
     a = ap.parse_args()
     if a.cmd == "record":
+        if not a.out.parent.is_dir():
+            ap.error(f"{a.out.parent} is not a folder")
         record(a.scenario, a.seed, a.out)
-    else:
-        titles = a.titles.split("|") if a.titles else [f.stem for f in a.files]
-        plot(a.files, titles, a.out)
+        return
+    titles = a.titles.split("|") if a.titles else [f.stem for f in a.files]
+    if len(titles) != len(a.files):
+        ap.error(f"--titles names {len(titles)} panels for {len(a.files)} files")
+    episodes = []
+    for f in a.files:
+        try:
+            ep = json.loads(f.read_text())
+        except (OSError, ValueError) as e:
+            ap.error(f"{f}: not an episode written by 'record' ({e})")
+        if not isinstance(ep, dict) or not {"line", "walls", "steps", "metrics"} <= set(ep):
+            ap.error(f"{f}: not an episode written by 'record' (no line, walls, steps, metrics)")
+        episodes.append(ep)
+    plot(episodes, titles, a.out)
 
 
 if __name__ == "__main__":

@@ -399,16 +399,14 @@ def _join_point(
     """Where the robot at ``xy`` joins the way up to the service point ``goal`` (``approach``:
     the unit vector from it along that way), or None when it goes straight to the service
     point; ``known`` (n, 4): the people it knows of, rows x, y, vx, vy."""
-    rel = xy - goal
-    off = abs(float(rel[0] * approach[1] - rel[1] * approach[0]))
-    s = float(rel @ approach) - off
-    if off <= JOIN_OFF or s < JOIN_NEAR:
+    r = np.vstack([xy, known[:, :2]]) - goal  # the robot first, then the people
+    along = r[:, 0] * approach[0] + r[:, 1] * approach[1]
+    off = np.abs(r[:, 0] * approach[1] - r[:, 1] * approach[0])
+    s = float(along[0] - off[0])
+    if off[0] <= JOIN_OFF or s < JOIN_NEAR:
         return None
-    r = known[:, :2] - goal
-    along = r @ approach
-    lateral = np.abs(r[:, 0] * approach[1] - r[:, 1] * approach[0])
     standing = np.linalg.norm(known[:, 2:], axis=1) < WALKING
-    if np.any(standing & (lateral < IN_LINE) & (along > s + TAIL_TOLERANCE)):
+    if np.any(standing & (off[1:] < IN_LINE) & (along[1:] > s + TAIL_TOLERANCE)):
         return None
     return goal + s * approach
 
@@ -485,6 +483,12 @@ def run_episode(
             pan = 0.0 if t < LOOK_AROUND else HEAD_PAN * math.sin(math.tau * t / HEAD_PERIOD)
             tracks = perception.sense(k, stamp, world, robot.pose, pan)
         if k % PLAN_EVERY == 0:
+            # whom it knows of (rows x, y, vx, vy): its tracks and memories, or everyone
+            if own:
+                known = [[*tr.xy, *tr.vxy] for tr in tracks if tr.state in ("confirmed", "memory")]
+            else:
+                known = [[*p.xy, *p.v] for p in world.people]
+            seen = np.array(known, dtype=np.float64).reshape(-1, 4)
             local_goal = world.goal - robot.xy
             in_grid = bool(np.all(np.abs(local_goal) < GRID.extent / 2))
             if condition == "none":
@@ -492,13 +496,7 @@ def run_episode(
             elif condition == "proxemic":
                 cost = proxemic_cost(people - robot.xy)
             else:
-                if condition == "ours-truth":
-                    seen = people
-                else:
-                    seen = np.array(
-                        [tr.xy for tr in tracks if tr.state in ("confirmed", "memory")]
-                    ).reshape(-1, 2)
-                grid = rasterize(seen - robot.xy, local_goal if in_grid else None)
+                grid = rasterize(seen[:, :2] - robot.xy, local_goal if in_grid else None)
                 cost = model.predict_grids(grid[None])[0]
             obstacles = _obstacles(robot.xy, walls(robot.xy), people)
             path = _plan_path(cost, *obstacles, local_goal)
@@ -512,18 +510,7 @@ def run_episode(
             )
             if clear:  # it joins the way up to the counter first
                 assert world.queue is not None
-                if own:
-                    known = [
-                        [*tr.xy, *tr.vxy] for tr in tracks if tr.state in ("confirmed", "memory")
-                    ]
-                else:
-                    known = [[*p.xy, *p.v] for p in world.people]
-                join = _join_point(
-                    world.goal,
-                    world.queue.approach,
-                    robot.xy,
-                    np.array(known, dtype=np.float64).reshape(-1, 4),
-                )
+                join = _join_point(world.goal, world.queue.approach, robot.xy, seen)
                 if join is not None:
                     path = _plan_path(cost, *obstacles, join - robot.xy)
                     if path is not None:
@@ -541,7 +528,7 @@ def run_episode(
                     and t - looked >= LOOK_BACK_EVERY
                 ):
                     looked = t
-                    robot.look_back(seen)  # the tracks the map was made of
+                    robot.look_back(seen[:, :2])  # the tracks the map was made of
                 clear_before = clear
         # the norms, before the robot moves on
         dist = np.linalg.norm(people - robot.xy, axis=1) if len(people) else np.zeros(0)
